@@ -1,0 +1,1 @@
+"""exarl: parallel Augmented Random Search for expensive scientific simulations."""
