@@ -1,0 +1,106 @@
+"""An actor: owns an env pool and a policy, turns candidate indices into rollout results.
+
+Every workflow runs the same actor on each rank; only how indices reach it differs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from exarl import noise
+from exarl.agents.ars import Candidates
+from exarl.config import Config, EnvConfig
+from exarl.envs import make_pool
+from exarl.normalizer import ObsNormalizer, RunningStats
+from exarl.policies import ActionHead, Policy, make_policy
+from exarl.rollout import run_episodes
+
+
+@dataclass
+class Partial:
+    """Results for a subset of candidates (``indices``), mergeable into an iteration's Results."""
+
+    indices: np.ndarray
+    returns: np.ndarray
+    steps: np.ndarray
+    obs_stats: RunningStats
+
+
+def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
+    """Observation and action space of the configured env (builds one copy, checks them)."""
+    pool = make_pool(env, 1)
+    try:
+        return pool.observation_space, pool.action_space
+    finally:
+        pool.close()
+
+
+def build_policy(config: Config, obs_space: gym.Space, action_space: gym.Space) -> tuple[Policy, ActionHead]:
+    """The configured policy for these spaces, and the head mapping its outputs to actions."""
+    head = ActionHead(action_space)
+    p = config.policy
+    policy = make_policy(p.kind, obs_space.shape[0], head.out_dim, p.hidden, p.activation, p.bias)
+    return policy, head
+
+
+class Actor:
+    """Runs candidates ``batch`` at a time on a pool of that many env copies."""
+
+    def __init__(self, config: Config, batch: int, comm: Any = None):
+        self.config = config
+        self.pool = make_pool(config.env, batch, comm=comm)
+        self.policy, self.head = build_policy(config, self.pool.observation_space, self.pool.action_space)
+        self.batch = batch
+
+    @property
+    def obs_dim(self) -> int:
+        return self.pool.observation_space.shape[0]
+
+    def run(self, candidates: Candidates, indices) -> Partial:
+        """Every episode of every candidate in ``indices``; the return is the episode mean."""
+        indices = np.asarray(indices, dtype=np.int64)
+        returns = np.zeros(len(indices))
+        steps = np.zeros(len(indices), dtype=np.int64)
+        obs_sum = np.zeros((len(indices), self.obs_dim))
+        obs_sq = np.zeros((len(indices), self.obs_dim))
+        for start in range(0, len(indices), self.batch):
+            chunk = slice(start, start + self.batch)
+            idx = indices[chunk]
+            net = self._bind(candidates.params(idx))
+            for episode in range(candidates.episodes):
+                seeds = candidates.env_seeds(idx, episode)
+                out = run_episodes(self.pool, net, self.head, candidates.normalizer, seeds,
+                                   candidates.reward_shift)
+                n = len(idx)
+                returns[chunk] += out.returns[:n] / candidates.episodes
+                steps[chunk] += out.steps[:n]
+                obs_sum[chunk] += out.obs_sum[:n]
+                obs_sq[chunk] += out.obs_sq[:n]
+        keep = np.isfinite(returns) & np.isfinite(obs_sum).all(axis=1)
+        stats = RunningStats.from_sums(float(steps[keep].sum()), obs_sum[keep].sum(axis=0), obs_sq[keep].sum(axis=0))
+        return Partial(indices, returns, steps, stats)
+
+    def evaluate(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
+                 episodes: int) -> np.ndarray:
+        """Returns (episodes,) of theta itself, no reward shift; feeds no normalizer."""
+        returns = []
+        for start in range(0, episodes, self.batch):
+            ids = range(start, min(start + self.batch, episodes))
+            net = self._bind(np.repeat(theta[None], len(ids), axis=0))
+            seeds = [noise.eval_seed(seed, iteration, e) for e in ids]
+            out = run_episodes(self.pool, net, self.head, normalizer, seeds)
+            returns.extend(out.returns[:len(ids)])
+        return np.array(returns)
+
+    def _bind(self, params: np.ndarray):
+        """Bind params, padded to the pool size by repeating the last row."""
+        if len(params) < self.batch:
+            params = np.concatenate([params, np.repeat(params[-1:], self.batch - len(params), axis=0)])
+        return self.policy.bind(params)
+
+    def close(self) -> None:
+        self.pool.close()

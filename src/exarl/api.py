@@ -1,0 +1,85 @@
+"""Python API: ``train(config) -> Run`` and ``load_policy(path)(obs) -> action``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from exarl import noise
+from exarl.config import Config, EnvConfig, from_dict, load_config
+from exarl.envs import make_pool
+from exarl.policies import ActionHead, make_policy
+from exarl.rollout import run_episodes
+from exarl.runs import RunDir, read_policy_file
+from exarl.trainer import Run, Trainer
+
+
+def train(config: Config | dict | str | Path, out: str | Path | None = None,
+          on_iteration: Callable[[dict], None] | None = None) -> Run:
+    """Train a policy; ``config`` is a Config, a nested dict of sections or a TOML path."""
+    if isinstance(config, (str, Path)):
+        config = load_config(config)
+    elif isinstance(config, dict):
+        config = from_dict(config).validate()
+    trainer = Trainer(config, on_iteration=on_iteration)
+    try:
+        return trainer.train(RunDir.create(out, config))
+    finally:
+        trainer.close()
+
+
+class LoadedPolicy:
+    """A trained policy: call it on one observation (obs_dim,) or a batch (n, obs_dim).
+
+    Recurrent policies keep their state between calls; ``reset()`` starts a new episode.
+    """
+
+    def __init__(self, path: str | Path):
+        theta, self.normalizer, self.meta = read_policy_file(path)
+        spec = dict(self.meta["policy"])
+        kind = spec.pop("kind")
+        self.head = ActionHead.from_spec(self.meta["action"])
+        self.policy = make_policy(kind, self.meta["obs_dim"], self.head.out_dim, **spec)
+        self.theta = theta
+        self._net = None
+
+    def reset(self) -> None:
+        self._net = None
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        batch = obs.reshape(-1, self.policy.obs_dim)
+        if self._net is None or self._net.k != len(batch):
+            self._net = self.policy.bind(np.repeat(self.theta[None], len(batch), axis=0))
+        action = self.head(self._net(self.normalizer(batch)))
+        return action[0] if obs.ndim == 1 else action
+
+
+def load_policy(path: str | Path) -> LoadedPolicy:
+    """Load RUN_DIR/policy.npz (or a policy file) as a callable obs -> action."""
+    return LoadedPolicy(path)
+
+
+
+def evaluate_policy(path: str | Path, episodes: int = 10, seed: int = 0, batch: int = 16,
+                    env: EnvConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Returns and lengths (episodes,) of a saved policy on its env (or ``env``), no reward shift.
+
+    Episode e starts from ``noise.test_seed(seed, e)``; ``batch`` episodes run together.
+    """
+    policy = LoadedPolicy(path)
+    env = env or EnvConfig(**policy.meta["env"])
+    pool = make_pool(env, min(batch, episodes))
+    returns, lengths = [], []
+    try:
+        for start in range(0, episodes, pool.num_envs):
+            ids = range(start, min(start + pool.num_envs, episodes))
+            net = policy.policy.bind(np.repeat(policy.theta[None], pool.num_envs, axis=0))
+            out = run_episodes(pool, net, policy.head, policy.normalizer, [noise.test_seed(seed, e) for e in ids])
+            returns.extend(out.returns[:len(ids)])
+            lengths.extend(out.steps[:len(ids)])
+    finally:
+        pool.close()
+    return np.array(returns), np.array(lengths)

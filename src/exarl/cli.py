@@ -1,0 +1,168 @@
+"""The ``exarl`` command: train, evaluate, plot, envs.
+
+Exit codes: 0 success, 2 bad input (one line, no traceback), 130 interrupted (a checkpoint is
+written first), 1 anything else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from exarl.errors import ExarlError
+
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="exarl", description="Parallel Augmented Random Search for simulations.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="train a policy; writes a run directory")
+    train.add_argument("config", nargs="?", help="TOML config file (default: built-in Pendulum-v1 config)")
+    train.add_argument("--env", help="environment id (overrides env.id)")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a config key, e.g. --set agent.noise=0.05 (repeatable)")
+    train.add_argument("--iterations", type=int, help="number of iterations (train.iterations)")
+    train.add_argument("--seed", type=int, help="seed of the whole run (train.seed)")
+    train.add_argument("--out", help="run directory (default: a new one under runs/)")
+    train.add_argument("--resume", metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    evaluate = sub.add_parser("evaluate", help="evaluate a trained policy")
+    evaluate.add_argument("policy", help="run directory or policy.npz")
+    evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--env", help="evaluate on another env id than the one trained on")
+    evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+
+    plot = sub.add_parser("plot", help="learning curve(s) to PNG")
+    plot.add_argument("runs", nargs="+", help="run directories (several share one figure)")
+    plot.add_argument("--out", help="PNG path (default RUN_DIR/learning_curve.png, or learning_curves.png)")
+
+    sub.add_parser("envs", help="list the environments exarl knows")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "envs": cmd_envs}[args.command](args)
+    except ExarlError as err:
+        print(f"exarl: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("exarl: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _train_config(args):
+    from exarl.config import load_config
+    from exarl.errors import ConfigError
+
+    overrides = list(args.set)
+    for key, value in (("env.id", args.env), ("train.iterations", args.iterations), ("train.seed", args.seed)):
+        if value is not None:
+            overrides.append(f"{key}={json.dumps(value)}")
+    if args.resume:
+        if args.config or args.env or args.seed is not None or args.set:
+            raise ConfigError("--resume continues a run with its own config; only --iterations may change")
+        return load_config(Path(args.resume) / "config.toml", overrides)
+    return load_config(args.config, overrides)
+
+
+def cmd_train(args) -> int:
+    from exarl.plots import learning_curve
+    from exarl.progress import TrainingProgress
+    from exarl.runs import RunDir
+    from exarl.trainer import Trainer
+
+    config = _train_config(args)
+    if args.resume:
+        run_dir = RunDir.open(args.resume)
+        run_dir.latest_checkpoint()  # fail early on a run without a usable checkpoint
+    progress = TrainingProgress(config, enabled=not args.quiet)
+    trainer = Trainer(config, on_iteration=progress.update)
+    try:
+        if args.resume:
+            run_dir.save_config(config)
+        else:
+            run_dir = RunDir.create(args.out, config)
+        print(f"exarl: run directory {run_dir.path}", file=sys.stderr)
+        with progress:
+            run = trainer.train(run_dir, resume=bool(args.resume))
+    finally:
+        trainer.close()
+    png = learning_curve([run.path], run.path / "learning_curve.png")
+    final = run.final_eval
+    summary = f"iteration {run.state.iteration}, {run.state.env_steps} env steps"
+    if final is not None:
+        summary += f", last eval {final:.2f}"
+    if run.interrupted:
+        print(f"exarl: interrupted at {summary}; checkpoint written. Resume with: exarl train --resume {run.path}",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"exarl: done: {summary}\nexarl: policy {run.path / 'policy.npz'}, curve {png}", file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_evaluate(args) -> int:
+    import numpy as np
+
+    from exarl.api import LoadedPolicy, evaluate_policy
+    from exarl.config import EnvConfig
+    from exarl.errors import ConfigError
+
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes {args.episodes}: must be >= 1")
+    env = None
+    if args.env:
+        env = EnvConfig(**{**LoadedPolicy(args.policy).meta["env"], "id": args.env, "kwargs": {}})
+    returns, lengths = evaluate_policy(args.policy, args.episodes, args.seed, env=env)
+    mean, std = float(np.mean(returns)), float(np.std(returns))
+    if args.json:
+        print(json.dumps({"mean": mean, "std": std, "episodes": len(returns), "returns": returns.tolist(),
+                          "lengths": lengths.tolist()}))
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{args.policy}: {len(returns)} episodes, seed {args.seed}")
+    table.add_column("episode", justify="right")
+    table.add_column("return", justify="right")
+    table.add_column("steps", justify="right")
+    for i, (r, n) in enumerate(zip(returns, lengths)):
+        table.add_row(str(i), f"{r:.2f}", str(n))
+    table.add_section()
+    table.add_row("mean ± std", f"{mean:.2f} ± {std:.2f}", f"{lengths.mean():.0f}")
+    Console().print(table)
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from exarl.plots import learning_curve
+
+    out = args.out or (Path(args.runs[0]) / "learning_curve.png" if len(args.runs) == 1 else "learning_curves.png")
+    print(learning_curve(args.runs, out))
+    return EXIT_OK
+
+
+def cmd_envs(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from exarl.envs import known_envs
+
+    table = Table(title="environments (any Gymnasium id, or module:Class, also works)")
+    table.add_column("id")
+    table.add_column("what")
+    for name, summary in known_envs():
+        table.add_row(name, summary)
+    Console().print(table)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

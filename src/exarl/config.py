@@ -1,0 +1,273 @@
+"""Run configuration: one dataclass per component, loaded from TOML and ``--set`` overrides.
+
+A config file has the sections ``[env]``, ``[policy]``, ``[agent]`` and ``[train]``; every key
+is a field below, with its docstring as documentation. Unknown keys, wrong types and values
+out of range raise :class:`~exarl.errors.ConfigError` naming the key (and the nearest valid
+key for a typo).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from exarl.errors import ConfigError
+
+
+@dataclass
+class EnvConfig:
+    id: str = "Pendulum-v1"
+    """Gymnasium id, an exarl env id (see ``exarl envs``) or a ``module:Class`` entry point."""
+    kwargs: dict = field(default_factory=dict)
+    """Keyword arguments passed to the environment's constructor."""
+    max_episode_steps: int = 0
+    """Episode step limit; 0 keeps the environment's own limit."""
+
+
+@dataclass
+class PolicyConfig:
+    kind: str = "mlp"
+    """``linear``, ``mlp`` or ``lstm``."""
+    hidden: list[int] = field(default_factory=lambda: [16])
+    """Hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear."""
+    activation: str = "tanh"
+    """Hidden activation of mlp: ``tanh`` or ``relu``."""
+    bias: bool = True
+    """Whether layers have a bias (the linear policy of Mania et al. has none)."""
+
+
+@dataclass
+class AgentConfig:
+    n_directions: int = 4
+    """N: random directions per iteration (2N candidates)."""
+    top_directions: int = 1
+    """b: directions kept for the update, ranked by max(r+, r-)."""
+    step_size: float = 0.018
+    """eta: step size of the update."""
+    noise: float = 0.1
+    """sigma: standard deviation of the parameter perturbation."""
+    decay: float = 1.0
+    """epsilon: eta and sigma are multiplied by it after every iteration."""
+    normalize_obs: bool = True
+    """V2 (true): observations normalized by the running statistics of all training states."""
+    reward_shift: float = 0.0
+    """Subtracted from every training reward (cancels an alive bonus); never in evaluation."""
+    episodes_per_candidate: int = 1
+    """Episodes averaged for each candidate's return."""
+    init: str = "zero"
+    """Initial parameters: ``zero`` or ``random`` (scaled normal, from the seed)."""
+
+
+@dataclass
+class TrainConfig:
+    iterations: int = 100
+    """Number of PARS iterations."""
+    max_env_steps: int = 0
+    """Stop once this many training env steps are done; 0 = no step budget."""
+    seed: int = 0
+    """One seed reproduces the whole run (directions, env seeds, init)."""
+    eval_every: int = 10
+    """Evaluate the current policy every this many iterations (0 = never, except at the end)."""
+    eval_episodes: int = 5
+    """Episodes per evaluation."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many iterations (and always at the end)."""
+    keep_checkpoints: int = 3
+    """Number of most recent checkpoints kept."""
+    batch: int = 0
+    """Candidates stepped together in one process (0 = all of this actor's candidates)."""
+    workflow: str = "sync"
+    """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks)."""
+
+
+@dataclass
+class Config:
+    env: EnvConfig = field(default_factory=EnvConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def validate(self) -> Config:
+        """Check ranges and choices; raise ConfigError naming every bad key at once."""
+        a, t, p = self.agent, self.train, self.policy
+        problems = [
+            (a.n_directions < 1, "agent.n_directions must be >= 1"),
+            (not 1 <= a.top_directions <= a.n_directions,
+             f"agent.top_directions = {a.top_directions} must be in [1, n_directions = {a.n_directions}]"),
+            (a.step_size <= 0, f"agent.step_size = {a.step_size} must be > 0"),
+            (a.noise <= 0, f"agent.noise = {a.noise} must be > 0"),
+            (not 0 < a.decay <= 1, f"agent.decay = {a.decay} must be in (0, 1]"),
+            (a.episodes_per_candidate < 1, "agent.episodes_per_candidate must be >= 1"),
+            (a.init not in ("zero", "random"), f"agent.init = {a.init!r} must be 'zero' or 'random'"),
+            (p.kind not in ("linear", "mlp", "lstm"), f"policy.kind = {p.kind!r} must be linear, mlp or lstm"),
+            (p.activation not in ("tanh", "relu"), f"policy.activation = {p.activation!r} must be tanh or relu"),
+            (p.kind in ("mlp", "lstm") and (not p.hidden or min(p.hidden) < 1),
+             f"policy.hidden = {p.hidden} must be a non-empty list of positive sizes"),
+            (t.iterations < 0, "train.iterations must be >= 0"),
+            (t.max_env_steps < 0, "train.max_env_steps must be >= 0"),
+            (t.eval_every < 0, "train.eval_every must be >= 0"),
+            (t.eval_episodes < 1, "train.eval_episodes must be >= 1"),
+            (t.checkpoint_every < 1, "train.checkpoint_every must be >= 1"),
+            (t.keep_checkpoints < 1, "train.keep_checkpoints must be >= 1"),
+            (t.batch < 0, "train.batch must be >= 0"),
+            (t.workflow not in ("sync", "async", "rma"), f"train.workflow = {t.workflow!r} must be sync, async or rma"),
+            (self.env.max_episode_steps < 0, "env.max_episode_steps must be >= 0"),
+        ]
+        bad = [msg for failed, msg in problems if failed]
+        if bad:
+            raise ConfigError("; ".join(bad))
+        return self
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return dataclasses.asdict(self)
+
+    def to_toml(self) -> str:
+        """The resolved config as TOML text (loads back to an equal Config)."""
+        lines = []
+        for section, values in self.to_dict().items():
+            lines.append(f"[{section}]")
+            lines += [f"{key} = {_toml_value(value)}" for key, value in values.items()]
+            lines.append("")
+        return "\n".join(lines)
+
+
+SECTIONS = {f.name: f.default_factory for f in dataclasses.fields(Config)}
+
+
+def _fields(section: str) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(SECTIONS[section]())}
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def _suggest(word: str, choices) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _coerce(key: str, value: Any, annotation: Any) -> Any:
+    """Check ``value`` against a field annotation; ints are accepted for floats."""
+    origin = typing.get_origin(annotation) or annotation
+    if origin is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if origin is list:
+        (item,) = typing.get_args(annotation) or (Any,)
+        if isinstance(value, list) and all(isinstance(v, item) and not isinstance(v, bool) for v in value):
+            return list(value)
+    elif origin in (int, str, dict, bool) and isinstance(value, origin) and not (
+        origin is int and isinstance(value, bool)
+    ):
+        return value
+    elif origin is float and isinstance(value, float):
+        return value
+    name = getattr(annotation, "__name__", str(annotation))
+    raise ConfigError(f"{key} = {value!r}: expected {name}, got {type(value).__name__}")
+
+
+def _resolve_key(key: str) -> tuple[str, str]:
+    """'agent.noise' or a unique bare 'noise' -> ('agent', 'noise')."""
+    if "." in key:
+        section, name = key.split(".", 1)
+        if section not in SECTIONS:
+            raise ConfigError(f"unknown config section '{section}' in '{key}'{_suggest(section, SECTIONS)}")
+        if name not in _fields(section):
+            raise ConfigError(f"unknown config key '{key}'{_suggest(name, _fields(section))}")
+        return section, name
+    owners = [s for s in SECTIONS if key in _fields(s)]
+    if len(owners) == 1:
+        return owners[0], key
+    every = [f"{s}.{n}" for s in SECTIONS for n in _fields(s)]
+    if owners:
+        raise ConfigError(f"config key '{key}' is ambiguous: use one of {', '.join(f'{s}.{key}' for s in owners)}")
+    raise ConfigError(f"unknown config key '{key}'{_suggest(key, every + [n for s in SECTIONS for n in _fields(s)])}")
+
+
+def _parse_value(text: str) -> Any:
+    """A --set value: TOML syntax (numbers, booleans, lists, inline tables) or a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def from_dict(data: dict[str, Any], source: str = "config") -> Config:
+    """Build a Config from nested ``{section: {key: value}}``, checking every key and type."""
+    config = Config()
+    for section, values in data.items():
+        if section not in SECTIONS:
+            raise ConfigError(f"{source}: unknown section [{section}]{_suggest(section, SECTIONS)}")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: [{section}] must be a table")
+        for key, value in values.items():
+            set_value(config, f"{section}.{key}", value, source)
+    return config
+
+
+def set_value(config: Config, key: str, value: Any, source: str = "--set") -> None:
+    """Set one dotted (or unique bare) key, checking its type."""
+    try:
+        section, name = _resolve_key(key)
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
+    hints = typing.get_type_hints(SECTIONS[section])
+    try:
+        coerced = _coerce(f"{section}.{name}", value, hints[name])
+    except ConfigError as err:
+        raise ConfigError(f"{source}: {err}") from None
+    setattr(getattr(config, section), name, coerced)
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] = ()) -> Config:
+    """Read a TOML file (or the defaults) and apply ``key=value`` overrides; validate."""
+    data: dict[str, Any] = {}
+    source = "defaults"
+    if path is not None:
+        path = Path(path)
+        source = str(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"config file not found: {path}") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{path}: invalid TOML: {err}") from None
+    config = from_dict(data, source)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected key=value")
+        set_value(config, key.strip(), _parse_value(text.strip()))
+    return config.validate()
+
+
+def field_docs() -> dict[str, list[tuple[str, Any, str]]]:
+    """Per section: (key, default, docstring) — used by the README's config reference."""
+    import ast
+    import inspect
+
+    docs: dict[str, list[tuple[str, Any, str]]] = {}
+    for section, cls in SECTIONS.items():
+        tree = ast.parse(inspect.getsource(cls))
+        body = tree.body[0].body
+        notes = {}
+        for node, nxt in zip(body, body[1:]):
+            if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
+                notes[node.target.id] = nxt.value.value
+        defaults = dataclasses.asdict(cls())
+        docs[section] = [(k, defaults[k], notes.get(k, "")) for k in defaults]
+    return docs
+

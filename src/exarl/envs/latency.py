@@ -1,0 +1,62 @@
+"""A synthetic environment whose step cost and episode length are parameters.
+
+It stands in for an expensive simulation when measuring how workflows scale: a step sleeps
+``step_ms`` (or spins, to load a core), and episodes last ``min_length``..``max_length`` steps,
+drawn per episode from the reset seed (equal bounds: fixed length). The dynamics are a small
+stable linear system with a quadratic cost, so policies do learn on it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+
+
+class LatencyEnv(gym.Env):
+    """obs (obs_dim,) in [-1, 1]; action Box(-1, 1, (act_dim,)); reward -|x|^2 - 0.1|a|^2."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, step_ms: float = 1.0, min_length: int = 200, max_length: int | None = None,
+                 obs_dim: int = 4, act_dim: int = 2, busy: bool = False):
+        max_length = min_length if max_length is None else max_length
+        if step_ms < 0:
+            raise ValueError(f"step_ms = {step_ms} must be >= 0")
+        if not 1 <= min_length <= max_length:
+            raise ValueError(f"need 1 <= min_length ({min_length}) <= max_length ({max_length})")
+        self.step_s, self.busy = step_ms / 1000.0, busy
+        self.min_length, self.max_length = min_length, max_length
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (obs_dim,), dtype=np.float64)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), dtype=np.float64)
+        coupling = np.random.default_rng(12345).standard_normal((obs_dim, act_dim)) / np.sqrt(act_dim)
+        self._b = 0.2 * coupling
+        self._x = np.zeros(obs_dim)
+        self._t, self._length = 0, min_length
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._x = self.np_random.uniform(-0.8, 0.8, self._x.shape)
+        self._length = int(self.np_random.integers(self.min_length, self.max_length + 1))
+        self._t = 0
+        return self._x.copy(), {"episode_length": self._length}
+
+    def step(self, action):
+        self._cost()
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        reward = -float(self._x @ self._x) - 0.1 * float(a @ a)
+        noise = 0.02 * self.np_random.standard_normal(self._x.shape)
+        self._x = np.clip(0.95 * self._x + self._b @ a + noise, -1.0, 1.0)
+        self._t += 1
+        return self._x.copy(), reward, False, self._t >= self._length, {}
+
+    def _cost(self) -> None:
+        if self.step_s <= 0:
+            return
+        if self.busy:
+            end = time.perf_counter() + self.step_s
+            while time.perf_counter() < end:
+                pass
+        else:
+            time.sleep(self.step_s)

@@ -1,0 +1,62 @@
+"""K copies of an environment stepped together, so the policy forward is one batched call.
+
+A :class:`Pool` is the one interface rollouts use. ``reset(seeds)`` starts K episodes, each a
+pure function of its seed; ``step(actions, active)`` advances the episodes flagged active and
+reports per-copy reward and whether that episode has ended. A batched simulator implements
+the interface directly (all K in one array step); :class:`ListPool` adapts K ordinary
+Gymnasium envs.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+
+class Pool(Protocol):
+    num_envs: int
+    observation_space: gym.Space
+    action_space: gym.Space
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """Start one episode per copy; returns observations (K, obs_dim)."""
+
+    def step(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step the active copies: (obs (K, obs_dim), reward (K,), done (K,) bool).
+
+        Entries of inactive copies are unspecified and ignored by the caller."""
+
+    def close(self) -> None: ...
+
+
+class ListPool:
+    """K Gymnasium envs built by ``make_env``; only active copies are stepped."""
+
+    def __init__(self, make_env: Callable[[], gym.Env], k: int):
+        self.envs = [make_env() for _ in range(k)]
+        self.num_envs = k
+        self.observation_space = self.envs[0].observation_space
+        self.action_space = self.envs[0].action_space
+        dim = self.observation_space.shape[0] if self.observation_space.shape else 0
+        self._obs = np.zeros((k, dim))
+        self._reward = np.zeros(k)
+        self._done = np.ones(k, dtype=bool)
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        for i, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
+            self._obs[i] = env.reset(seed=int(seed))[0]
+        self._done[:] = False
+        return self._obs
+
+    def step(self, actions: np.ndarray, active: np.ndarray):
+        obs, reward, done = self._obs, self._reward, self._done
+        for i in np.flatnonzero(active):
+            o, r, terminated, truncated, _ = self.envs[i].step(actions[i])
+            obs[i], reward[i], done[i] = o, r, terminated or truncated
+        return obs, reward, done
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

@@ -1,0 +1,97 @@
+"""EXDC1: IEEE type DC1A DC commutator exciter (PSS/E EXDC1).
+
+States: sensed voltage ``vm`` (TR), lead-lag ``vll`` (TC/TB), regulator output ``vr``
+(KA/TA, non-windup limits VRMIN..VRMAX), field voltage ``efd`` and rate-feedback
+``xf`` (KF s/(1 + s TF))::
+
+    u      = Vref - vm - (KF/TF efd - xf)
+    d vll/dt = (u (1 - TC/TB) - vll) / TB ;  y = u TC/TB + vll     (y = u if TB = 0)
+    d vr/dt  = (KA y - vr) / TA                                      (held at a limit)
+    d efd/dt = (vr - (KE + Se(efd)) efd) / TE
+    d xf/dt  = (KF/TF efd - xf) / TF
+
+``Se(efd) = B (efd - A)^2 / efd`` through (E1, SE(E1)) and (E2, SE(E2)) (PSS/E quadratic).
+A zero TR, TB or TA makes that block algebraic. Reference: IEEE Std 421.5 (DC1A),
+PSS/E Model Library. Note: GridPACK's ``exdc1.cpp`` omits TE and saturation (it
+integrates ``d efd/dt = vr - KE efd``); pass ``TE=1, SE(E1)=0, SE(E2)=0`` as overrides to
+reproduce it (``tests/grid/test_gridpack_reference.py`` does).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from exarl.grid.models.base import Param, quadratic_saturation, saturation
+
+NAME = "EXDC1"
+FAMILY = "exciter"
+STATES = ("vm", "vll", "vr", "efd", "xf")
+
+PARAMS = (
+    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
+    Param("KA", None, "pu", "regulator gain", "positive"),
+    Param("TA", None, "s", "regulator time constant", "nonnegative"),
+    Param("TB", 0.0, "s", "lead-lag lag time constant", "nonnegative"),
+    Param("TC", 0.0, "s", "lead-lag lead time constant", "nonnegative"),
+    Param("VRMAX", None, "pu", "regulator upper limit"),
+    Param("VRMIN", None, "pu", "regulator lower limit"),
+    Param("KE", None, "pu", "exciter self-excitation constant"),
+    Param("TE", None, "s", "exciter time constant", "positive"),
+    Param("KF", None, "pu", "rate feedback gain", "nonnegative"),
+    Param("TF1", None, "s", "rate feedback time constant", "positive"),
+    Param("SWITCH", 0.0, "-", "PSS/E switch (unused)"),
+    Param("E1", 0.0, "pu", "field voltage of first saturation point", "nonnegative"),
+    Param("SE(E1)", 0.0, "pu", "saturation at E1", "nonnegative"),
+    Param("E2", 0.0, "pu", "field voltage of second saturation point", "nonnegative"),
+    Param("SE(E2)", 0.0, "pu", "saturation at E2", "nonnegative"),
+)
+
+
+def _sat(p, efd):
+    if "_satA" not in p:
+        e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
+        e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
+        p["_satA"], p["_satB"] = quadratic_saturation(p["SE(E1)"], p["SE(E2)"], e1, e2)
+    return saturation(efd, p["_satA"], p["_satB"])
+
+
+def init(p, efd0, vt0, where=None):
+    """States for field voltage ``efd0`` and terminal voltage ``vt0`` (n, 1); sets ``Vref``."""
+    vr0 = (p["KE"] + _sat(p, efd0)) * efd0
+    out = (vr0 > p["VRMAX"]) | (vr0 < p["VRMIN"])
+    if np.any(out):
+        idx = np.flatnonzero(out)
+        warnings.warn(f"EXDC1 {[where[i] if where else i for i in idx]}: initial VR outside VRMIN..VRMAX", stacklevel=2)
+    y0 = vr0 / p["KA"]
+    tb = p["TB"]
+    vll0 = np.where(tb > 0, y0 * (1.0 - p["TC"] / np.where(tb > 0, tb, 1.0)), 0.0)
+    xf0 = p["KF"] / p["TF1"] * efd0
+    p["Vref"] = vt0 + y0
+    return np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0])
+
+
+def efd(p, x):
+    """Field voltage output (n, B)."""
+    return x[3]
+
+
+def derivatives(p, x, vt, dx):
+    """Fill ``dx`` (5, n, B) for terminal voltage magnitude ``vt`` (n, B)."""
+    vm, vll, vr, e, xf = x
+    tr, tb, ta = p["TR"], p["TB"], p["TA"]
+    vmeas = np.where(tr > 0, vm, vt)
+    dx[0] = np.where(tr > 0, (vt - vm) / np.where(tr > 0, tr, 1.0), 0.0)
+    kf_tf = p["KF"] / p["TF1"]
+    u = p["Vref"] - vmeas - (kf_tf * e - xf)
+    tbs = np.where(tb > 0, tb, 1.0)
+    y = np.where(tb > 0, u * p["TC"] / tbs + vll, u)
+    dx[1] = np.where(tb > 0, (u * (1.0 - p["TC"] / tbs) - vll) / tbs, 0.0)
+    vrmax, vrmin = p["VRMAX"], p["VRMIN"]
+    dvr = (p["KA"] * y - vr) / np.where(ta > 0, ta, 1.0)
+    dvr = np.where(((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0)), 0.0, dvr)
+    dx[2] = np.where(ta > 0, dvr, 0.0)
+    vr_eff = np.where(ta > 0, np.clip(vr, vrmin, vrmax), np.clip(p["KA"] * y, vrmin, vrmax))
+    dx[3] = (vr_eff - (p["KE"] + _sat(p, e)) * e) / p["TE"]
+    dx[4] = (kf_tf * e - xf) / p["TF1"]

@@ -1,0 +1,74 @@
+"""GENCLS: classical machine, constant voltage E' behind the transient reactance.
+
+Equations (machine MVA base; ``omega`` is the speed *deviation*, pu)::
+
+    E'  = E0 * exp(j delta)               (E0 fixed at its initial value)
+    I   = (E' - V) / (Ra + j X'd)         (terminal current, network frame)
+    Pe  = Re(E' conj(I))
+    d delta / dt = omega_b * omega
+    d omega / dt = ((Pm - D omega) / (1 + omega) - Pe) / (2 H)
+
+The dyr record has only H and D; ``Ra`` and ``X'd`` come from the generator's source
+impedance ZSORCE in the raw file (PSS/E convention), passed in as ``ZR``/``ZX``.
+Reference: PSS/E Model Library, GENCLS; GridPACK ``classical.cpp`` (same equations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exarl.grid.models.base import Param
+
+NAME = "GENCLS"
+FAMILY = "generator"
+STATES = ("delta", "omega")
+OMEGA_B = 2.0 * np.pi * 60.0
+
+PARAMS = (
+    Param("H", None, "s", "inertia constant (machine base)", "positive"),
+    Param("D", 0.0, "pu", "damping (machine base, per pu speed)", "nonnegative"),
+    Param("ZR", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative"),
+    Param("ZX", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
+)
+
+
+def admittance(p):
+    """Norton admittance, shape (n, 1), machine base."""
+    return 1.0 / (p["ZR"] + 1j * p["ZX"])
+
+
+def init(p, v, s):
+    """Initial states from the power-flow terminal voltage and output.
+
+    Parameters
+    ----------
+    p : dict of (n, 1) arrays (updated in place with ``E0``)
+    v : complex array (n, 1), terminal voltage (pu)
+    s : complex array (n, 1), generator output P + jQ (pu machine base)
+
+    Returns
+    -------
+    x : array (2, n, 1); efd : None; pm : array (n, 1) mechanical power (pu machine base)
+    """
+    i = np.conj(s / v)
+    e = v + (p["ZR"] + 1j * p["ZX"]) * i
+    p["E0"] = np.abs(e)
+    x = np.stack([np.angle(e), np.zeros(e.shape)])
+    pm = np.real(e * np.conj(i))
+    return x, None, pm
+
+
+def source(p, x):
+    """Internal source voltage behind the Norton admittance, (n, B) complex."""
+    return p["E0"] * np.exp(1j * x[0])
+
+
+def derivatives(p, x, v, efd, pm, dx):
+    """Fill ``dx`` (2, n, B); returns the electrical torque Te (n, B)."""
+    e = p["E0"] * np.exp(1j * x[0])
+    i = (e - v) * admittance(p)
+    te = np.real(e * np.conj(i))
+    w = x[1]
+    dx[0] = OMEGA_B * w
+    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) / (2.0 * p["H"])
+    return te

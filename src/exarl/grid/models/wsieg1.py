@@ -1,0 +1,122 @@
+"""WSIEG1: WECC-modified IEEE type 1 steam-turbine governor (PSS/E WSIEG1 / IEEEG1).
+
+States: speed lead-lag ``xll`` (K (1 + s T2)/(1 + s T1)), gate position ``gv``
+(integrator with rate limits Uc..Uo and position limits Pmin..Pmax, non-windup) and the
+four turbine stages ``x4..x7`` (lags T4..T7)::
+
+    y      = K (T2/T1 omega) + xll ;  d xll/dt = (K omega (1 - T2/T1) - xll) / T1   (y = K omega if T1 = 0)
+    d gv/dt = clip((P0 - y - gv) / T3, Uc, Uo)                 (held at Pmin / Pmax)
+    d x4/dt = (gv - x4)/T4,  d x5/dt = (x4 - x5)/T5, ...        (a zero T makes the stage algebraic)
+    Pm      = K1 x4 + K3 x5 + K5 x6 + K7 x7                     (high-pressure unit only)
+
+``omega`` is the generator's speed deviation (pu), Pm on the generator's MVA base.
+The intentional deadbands (DB1, ERR, DB2) and the nonlinear gate table (GV1..PGV5) are
+not modelled; a record that uses them is rejected. If the initial gate position lies
+outside Pmin..Pmax (or the rate limits do not contain 0) the limit is moved to
+``gv0 + 0.1`` / ``gv0 - 0.1`` so the case starts in equilibrium -- the same rule as
+GridPACK's ``wsieg1.cpp`` (in the hadrec case generator 31 starts at 1.12 pu > Pmax = 1.01).
+Reference: PSS/E Model Library (WSIEG1, IEEEG1); IEEE Committee Report 1973.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from exarl.grid.errors import CaseError
+from exarl.grid.models.base import Param
+
+NAME = "WSIEG1"
+FAMILY = "governor"
+STATES = ("xll", "gv", "x4", "x5", "x6", "x7")
+
+PARAMS = (
+    Param("JBUS", 0.0, "-", "bus of the second (low-pressure) unit (unused)"),
+    Param("M", 0.0, "-", "machine id of the second unit (unused)"),
+    Param("K", None, "pu", "governor gain (1/droop)", "nonnegative"),
+    Param("T1", 0.0, "s", "governor lag", "nonnegative"),
+    Param("T2", 0.0, "s", "governor lead", "nonnegative"),
+    Param("T3", None, "s", "valve positioner time constant", "positive"),
+    Param("Uo", None, "pu/s", "maximum valve opening rate"),
+    Param("Uc", None, "pu/s", "maximum valve closing rate (< 0)"),
+    Param("PMAX", None, "pu", "maximum valve opening (machine base)"),
+    Param("PMIN", 0.0, "pu", "minimum valve opening (machine base)"),
+    Param("T4", 0.0, "s", "inlet piping / steam bowl time constant", "nonnegative"),
+    Param("K1", 1.0, "pu", "fraction of HP shaft power after the 1st stage"),
+    Param("K2", 0.0, "pu", "fraction of LP shaft power after the 1st stage (unused)"),
+    Param("T5", 0.0, "s", "2nd stage time constant", "nonnegative"),
+    Param("K3", 0.0, "pu", "HP fraction after the 2nd stage"),
+    Param("K4", 0.0, "pu", "LP fraction after the 2nd stage (unused)"),
+    Param("T6", 0.0, "s", "3rd stage time constant", "nonnegative"),
+    Param("K5", 0.0, "pu", "HP fraction after the 3rd stage"),
+    Param("K6", 0.0, "pu", "LP fraction after the 3rd stage (unused)"),
+    Param("T7", 0.0, "s", "4th stage time constant", "nonnegative"),
+    Param("K7", 0.0, "pu", "HP fraction after the 4th stage"),
+    Param("K8", 0.0, "pu", "LP fraction after the 4th stage (unused)"),
+    Param("DB1", 0.0, "Hz", "intentional deadband (not modelled)"),
+    Param("ERR", 0.0, "Hz", "deadband hysteresis (not modelled)"),
+    Param("DB2", 0.0, "MW", "unintentional deadband (not modelled)"),
+    *(Param(f"{nm}{k}", 0.0, "pu", "nonlinear gain table point (not modelled)") for k in range(1, 6) for nm in ("GV", "PGV")),
+    Param("IBLOCK", 0.0, "-", "governor blocking option (not modelled)"),
+)
+
+UNSUPPORTED = ("DB1", "ERR", "DB2", *(f"{nm}{k}" for k in range(1, 6) for nm in ("GV", "PGV")), "IBLOCK")
+
+
+def _stage_k(p):
+    return p["K1"] + p["K3"] + p["K5"] + p["K7"]
+
+
+def init(p, pm0, where=None, unsupported=UNSUPPORTED):
+    """States for mechanical power ``pm0`` (n, 1); sets ``P0`` and may relax limits."""
+    used = [(k, i) for k in unsupported if k in p for i in np.flatnonzero(p[k][:, 0] != 0)]
+    if used:
+        raise CaseError(f"{NAME}: unsupported features in use (deadband / gate table): "
+                        + ", ".join(f"{where[i] if where else i}: {k}" for k, i in used), record=NAME)
+    ksum = _stage_k(p)
+    if np.any(ksum <= 0):
+        raise CaseError(f"{NAME}: K1 + K3 + K5 + K7 must be > 0", record=NAME)
+    gv0 = pm0 / ksum
+    for lim, cond, new in (("PMAX", gv0 > p["PMAX"], gv0 + 0.1), ("PMIN", gv0 < p["PMIN"], gv0 - 0.1)):
+        if np.any(cond):
+            idx = np.flatnonzero(cond[:, 0])
+            warnings.warn(f"{NAME} {[where[i] if where else i for i in idx]}: initial gate outside {lim}; {lim} moved to gv0 +/- 0.1", stacklevel=2)
+            p[lim] = np.where(cond, new, p[lim])
+    p["P0"] = gv0
+    z = np.zeros_like(gv0)
+    return np.stack([z, gv0, gv0, gv0, gv0, gv0])
+
+
+def _lag_chain(p, x):
+    x4 = np.where(p["T4"] > 0, x[2], x[1])
+    x5 = np.where(p["T5"] > 0, x[3], x4)
+    x6 = np.where(p["T6"] > 0, x[4], x5)
+    x7 = np.where(p["T7"] > 0, x[5], x6)
+    return x4, x5, x6, x7
+
+
+def pm(p, x):
+    """Mechanical power (n, B), machine base."""
+    x4, x5, x6, x7 = _lag_chain(p, x)
+    return p["K1"] * x4 + p["K3"] * x5 + p["K5"] * x6 + p["K7"] * x7
+
+
+def _tc(t):
+    return np.where(t > 0, t, 1.0)
+
+
+def derivatives(p, x, omega, dx):
+    """Fill ``dx`` (6, n, B) for speed deviation ``omega`` (n, B)."""
+    t1, t2 = p["T1"], p["T2"]
+    kw = p["K"] * omega
+    y = np.where(t1 > 0, kw * t2 / _tc(t1) + x[0], kw)
+    dx[0] = np.where(t1 > 0, (kw * (1.0 - t2 / _tc(t1)) - x[0]) / _tc(t1), 0.0)
+    gv = x[1]
+    rate = np.clip((p["P0"] - y - gv) / p["T3"], p["Uc"], p["Uo"])
+    dx[1] = np.where(((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0)), 0.0, rate)
+    x4, x5, x6, _ = _lag_chain(p, x)
+    dx[2] = np.where(p["T4"] > 0, (gv - x[2]) / _tc(p["T4"]), 0.0)
+    dx[3] = np.where(p["T5"] > 0, (x4 - x[3]) / _tc(p["T5"]), 0.0)
+    dx[4] = np.where(p["T6"] > 0, (x5 - x[4]) / _tc(p["T6"]), 0.0)
+    dx[5] = np.where(p["T7"] > 0, (x6 - x[5]) / _tc(p["T7"]), 0.0)

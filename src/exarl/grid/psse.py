@@ -1,0 +1,779 @@
+"""Readers for PSS/E power-flow (``.raw``, revisions 33 and 30) and dynamics (``.dyr``) data.
+
+The readers return plain records that keep the file's own units (MW, Mvar, kV, degrees,
+parameters on the machine base) and remember where each came from (``"file:line"``);
+conversion to per-unit arrays is :mod:`exarl.grid.case`'s job.
+
+Formats follow the PSS/E 33 Program Operation Manual (POM), chapter "Power Flow Raw
+Data File Contents", and the PSS/E Model Library for the dynamic models. Parameter
+names in :data:`DYR_FIELDS` are those of ANDES's ``andes/io/psse-dyr.yaml`` where
+ANDES supports the model, otherwise those of the PSS/E / WECC documentation as
+GridPACK's parsers (``src/parser/parser_classes/*.hpp``) spell them.
+
+Known differences from GridPACK, on purpose:
+
+* ACMTBLU1 ``Nq1``/``Nq2`` are read from their own fields (GridPACK's parser copies
+  ``Kq1``/``Kq2`` into them, giving 6 and 11 instead of 2.0 and 2.5 for the 39-bus
+  case).
+* WSIEG1 ``T3`` is its own field.
+
+Supported raw sections: case identification, buses, loads, fixed shunts, generators,
+non-transformer branches, two-winding transformers and switched shunts (held at
+their initial susceptance BINIT). Empty sections are skipped; area, zone, owner,
+inter-area transfer, impedance-correction and multi-section-line data are read past
+and ignored. A three-winding transformer, a DC line, a FACTS device, a GNE device or
+an induction machine raises :class:`~exarl.grid.errors.CaseError` naming its line.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from exarl.grid.errors import CaseError
+
+__all__ = [
+    "DYR_FIELDS",
+    "USRLOD_HEADER",
+    "DynRecord",
+    "RawBus",
+    "RawLoad",
+    "RawShunt",
+    "RawGenerator",
+    "RawBranch",
+    "RawTransformer",
+    "RawSwitchedShunt",
+    "RawData",
+    "read_raw",
+    "read_dyr",
+]
+
+# ---------------------------------------------------------------------------------------
+# Dynamic model parameter tables
+# ---------------------------------------------------------------------------------------
+
+#: Model name -> ordered parameter names after ``(bus, 'MODEL', id)``. Time constants in
+#: s, impedances/inertias on the machine MVA base (generator MBASE), gains in pu.
+#: Integer-valued fields (``BUS2``/``ID2``, ``JBUS``/``M``, ``Switch``, ``IBLOCK``)
+#: are stored as floats like the rest.
+DYR_FIELDS: dict[str, tuple[str, ...]] = {
+    # --- synchronous machines ---
+    # classical machine: H inertia (MW s/MVA), D damping (pu)
+    "GENCLS": ("H", "D"),
+    # salient pole, quadratic saturation (PSS/E GENSAL; ANDES spelling)
+    "GENSAL": ("Td10", "Td20", "Tq20", "H", "D", "Xd", "Xq", "Xd1", "Xd2", "Xl",
+               "S10", "S12"),
+    # round rotor, quadratic saturation (PSS/E GENROU)
+    "GENROU": ("Td10", "Td20", "Tq10", "Tq20", "H", "D", "Xd", "Xq", "Xd1", "Xq1",
+               "Xd2", "Xl", "S10", "S12"),
+    # --- exciters ---
+    "IEEET1": ("TR", "KA", "TA", "VRMAX", "VRMIN", "KE", "TE", "KF", "TF", "Switch",
+               "E1", "SE1", "E2", "SE2"),
+    # IEEE 1968 type 1 DC exciter (PSS/E EXDC1; GridPACK exdc1.hpp order)
+    "EXDC1": ("TR", "KA", "TA", "TB", "TC", "VRMAX", "VRMIN", "KE", "TE", "KF", "TF1",
+              "Switch", "E1", "SE1", "E2", "SE2"),
+    # --- turbine-governors ---
+    "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt"),
+    "GAST": ("R", "T1", "T2", "T3", "AT", "KT", "VMAX", "VMIN", "Dt"),
+    "IEESGO": ("T1", "T2", "T3", "T4", "T5", "T6", "K1", "K2", "K3", "PMAX", "PMIN"),
+    # BUS2/ID2: second (low-pressure) machine, 0 = none (PSS/E ICONs JBUS, M)
+    "IEEEG1": ("BUS2", "ID2", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4",
+               "K1", "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
+    # IEEEG1 with dead bands and gate nonlinearity (PSS/E WSIEG1; GridPACK wsieg1.hpp)
+    "WSIEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4",
+               "K1", "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8",
+               "DB1", "ERR", "DB2", "GV1", "PGV1", "GV2", "PGV2", "GV3", "PGV3",
+               "GV4", "PGV4", "GV5", "PGV5", "IBLOCK"),
+    # --- loads ---
+    # WECC single-phase A/C motor (CMLD motor D), PSS/E user model via 'USRLOD'.
+    # The 35 CONs, in the order of the WECC/PSS/E ACMTBLU1 documentation (and of
+    # GridPACK acmtblu1.hpp, which however takes Nq1/Nq2 from Kq1/Kq2 -- we do not).
+    "ACMTBLU1": ("Tstall", "Trestart", "Tv", "Tf", "CompLF", "CompPF", "Vstall",
+                 "Rstall", "Xstall", "LFadj", "Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2",
+                 "Kq2", "Nq2", "Vbrk", "Frst", "Vrst", "CmpKpf", "CmpKqf", "Vc1off",
+                 "Vc2off", "Vc1on", "Vc2on", "Tth", "Th1t", "Th2t", "Fuvr", "UVtr1",
+                 "Ttr1", "UVtr2", "Ttr2"),
+}
+
+#: Models written as ``IBUS 'USRLOD' LID 'NAME' <7 integers> CONs... /``.
+#: The 7 integers (12 1 0 35 9 29 16 for ACMTBLU1) are PSS/E bookkeeping (model type,
+#: ICON/CON/STATE/VAR counts); we check the ICON count is 0 and the CON count matches.
+USRLOD_HEADER = 7
+_USRLOD_MODELS = {"ACMTBLU1"}
+# which component a dynamic model attaches to
+MODEL_KIND: dict[str, str] = {
+    "GENCLS": "machine", "GENSAL": "machine", "GENROU": "machine",
+    "IEEET1": "exciter", "EXDC1": "exciter",
+    "TGOV1": "governor", "GAST": "governor", "IEESGO": "governor", "IEEEG1": "governor",
+    "WSIEG1": "governor",
+    "ACMTBLU1": "load",
+}
+
+
+@dataclass(frozen=True)
+class DynRecord:
+    """One dynamic-model record of a ``.dyr`` file.
+
+    Attributes
+    ----------
+    model : str
+        Model name, upper case (for ``USRLOD`` records the user model, e.g. ``ACMTBLU1``).
+    bus : int
+        Bus number (PSS/E numbering).
+    id : str
+        Machine or load identifier, quotes and blanks stripped (``'1 '`` -> ``"1"``).
+    params : dict[str, float]
+        Parameters by the names of :data:`DYR_FIELDS`, in the file's units.
+    source : str
+        ``"file:line"`` of the record's first line.
+    """
+
+    model: str
+    bus: int
+    id: str
+    params: dict[str, float]
+    source: str
+
+    def __getitem__(self, name: str) -> float:
+        return self.params[name]
+
+
+# ---------------------------------------------------------------------------------------
+# Tokenising
+# ---------------------------------------------------------------------------------------
+
+
+def _read_text(path: Path) -> list[str]:
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    return text.replace("\ufeff", "").splitlines()
+
+
+def _split_line(line: str, *, empty_fields: bool) -> tuple[list[str | None], bool]:
+    """Split one data line into tokens.
+
+    Returns ``(tokens, terminated)``: ``terminated`` is True when a ``/`` outside quotes
+    ended the data (the rest of the line is a comment). Quoted strings keep their
+    quotes. With ``empty_fields`` two commas in a row give a ``None`` token (a defaulted
+    raw field); otherwise commas and blanks are plain separators.
+    """
+    tokens: list[str | None] = []
+    cur: list[str] = []
+    have_cur = False  # current token started (possibly an empty quoted string)
+    after_comma = True  # at the start, or just after a comma, no token yet
+    quote = ""
+    terminated = False
+    i, n = 0, len(line)
+    while i < n:
+        c = line[i]
+        if quote:
+            cur.append(c)
+            if c == quote:
+                quote = ""
+            i += 1
+            continue
+        if c in "'\"":
+            quote = c
+            cur.append(c)
+            have_cur = True
+        elif c == "/":
+            terminated = True
+            break
+        elif c == ",":
+            if have_cur:
+                tokens.append("".join(cur))
+                cur, have_cur = [], False
+            elif after_comma and empty_fields:
+                tokens.append(None)
+            after_comma = True
+            i += 1
+            continue
+        elif c.isspace():
+            if have_cur:
+                tokens.append("".join(cur))
+                cur, have_cur = [], False
+                after_comma = False
+        else:
+            cur.append(c)
+            have_cur = True
+        after_comma = after_comma and not have_cur
+        i += 1
+    if quote:
+        cur.append(quote)  # unterminated quote: close it, let the field check complain
+    if have_cur:
+        tokens.append("".join(cur))
+    return tokens, terminated
+
+
+def _unquote(tok: str | None) -> str:
+    if tok is None:
+        return ""
+    t = tok.strip()
+    if len(t) >= 2 and t[0] == t[-1] and t[0] in "'\"":
+        t = t[1:-1]
+    return t.strip()
+
+
+def _to_float(tok: str | None) -> float:
+    if tok is None:
+        raise ValueError("empty")
+    t = tok.strip()
+    if t[:1] in "'\"":
+        raise ValueError(t)
+    return float(t.replace("D", "E").replace("d", "e"))
+
+
+def _to_int(tok: str | None) -> int:
+    v = _to_float(tok)
+    if v != int(v):
+        raise ValueError(tok)
+    return int(v)
+
+
+# ---------------------------------------------------------------------------------------
+# .dyr reader
+# ---------------------------------------------------------------------------------------
+
+
+def read_dyr(path: str | os.PathLike, unsupported: str = "error") -> list[DynRecord]:
+    """Read a PSS/E dynamics data file.
+
+    Records may span lines and end with ``/`` (text after it is a comment); commas
+    or blanks separate values; lines starting with ``//``, ``@!`` or ``#`` are
+    comments; a UTF-8 byte-order mark is ignored. ``USRLOD`` records are read for the
+    user models in :data:`DYR_FIELDS` (ACMTBLU1).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.dyr`` file.
+    unsupported : {"error", "warn", "skip"}
+        What to do with a record of a model not in :data:`DYR_FIELDS`.
+
+    Returns
+    -------
+    list of DynRecord
+        In file order, duplicates included (see :func:`exarl.grid.case.load_psse`).
+
+    Raises
+    ------
+    CaseError
+        Unsupported model (with ``unsupported="error"``), wrong number of values,
+        non-numeric value, bad bus number, or a record without its ``/`` terminator;
+        the message names file, line and record.
+    """
+    if unsupported not in ("error", "warn", "skip"):
+        raise ValueError(f"unsupported must be 'error', 'warn' or 'skip', not {unsupported!r}")
+    path = Path(path)
+    name = str(path)
+    records: list[DynRecord] = []
+    pending: list[tuple[str, int]] = []  # (token, line number)
+    for lineno, line in enumerate(_read_text(path), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith(("//", "@!", "#")):
+            continue
+        toks, terminated = _split_line(line, empty_fields=False)
+        pending.extend((t, lineno) for t in toks if t is not None)
+        if terminated:
+            if pending:
+                rec = _make_dyn_record(pending, name, unsupported)
+                if rec is not None:
+                    records.append(rec)
+            pending = []
+    if pending:
+        raise CaseError(
+            "missing '/' terminator before end of file",
+            source=f"{name}:{pending[0][1]}",
+            record=_record_label(pending),
+        )
+    return records
+
+
+def _record_label(tokens: list[tuple[str, int]]) -> str:
+    model = _unquote(tokens[1][0]).upper() if len(tokens) > 1 else "?"
+    if model == "USRLOD" and len(tokens) > 3:
+        model = _unquote(tokens[3][0]).upper()
+    return f"'{model}' at bus {tokens[0][0]}"
+
+
+def _make_dyn_record(tokens: list[tuple[str, int]], fname: str,
+                     unsupported: str) -> DynRecord | None:
+    line0 = tokens[0][1]
+    source = f"{fname}:{line0}"
+    label = _record_label(tokens)
+
+    def fail(msg: str, line: int = line0) -> CaseError:
+        return CaseError(msg, source=f"{fname}:{line}", record=label)
+
+    if len(tokens) < 3:
+        raise fail("a record needs at least bus, model name and identifier")
+    try:
+        bus = _to_int(tokens[0][0])
+    except ValueError:
+        raise fail(f"bus number {tokens[0][0]!r} is not an integer") from None
+    if bus <= 0:
+        raise fail(f"bus number {bus} must be positive")
+    model_tok = tokens[1][0]
+    if model_tok[:1] not in "'\"":
+        raise fail(f"model name {model_tok!r} must be quoted, e.g. 'GENROU'", tokens[1][1])
+    model = _unquote(model_tok).upper()
+    ident = _unquote(tokens[2][0])
+    values = tokens[3:]
+    if model == "USRLOD":
+        if len(values) < 1 + USRLOD_HEADER:
+            raise fail("USRLOD record needs a model name and 7 integer header words")
+        model = _unquote(values[0][0]).upper()
+        header = values[1:1 + USRLOD_HEADER]
+        values = values[1 + USRLOD_HEADER:]
+        if model in _USRLOD_MODELS:
+            try:
+                hdr = [_to_int(t) for t, _ in header]
+            except ValueError:
+                raise fail("USRLOD header words (IC IT NI NC NS NV ...) must be integers") from None
+            if hdr[2] != 0:
+                raise fail(f"USRLOD with {hdr[2]} ICONs is not supported (expected 0)")
+            if hdr[3] != len(DYR_FIELDS[model]):
+                raise fail(f"USRLOD declares {hdr[3]} CONs; {model} has "
+                           f"{len(DYR_FIELDS[model])}")
+    if model not in DYR_FIELDS:
+        msg = (f"unsupported dynamic model '{model}' (supported: "
+               f"{', '.join(sorted(DYR_FIELDS))})")
+        if unsupported == "error":
+            raise fail(msg)
+        if unsupported == "warn":
+            warnings.warn(f"{source}: record {label}: {msg}; skipped", stacklevel=3)
+        return None
+    names = DYR_FIELDS[model]
+    if len(values) > len(names):
+        extra_line = values[len(names)][1]
+        hint = ""
+        if any(t[:1] in "'\"" for t, _ in values[len(names):]):
+            hint = f" -- missing '/' terminator? the next record seems to start at line {extra_line}"
+        raise fail(f"expected {len(names)} parameters after the identifier, found "
+                   f"{len(values)}{hint}")
+    if len(values) < len(names):
+        missing = ", ".join(names[len(values):])
+        raise fail(f"expected {len(names)} parameters after the identifier, found "
+                   f"{len(values)} (missing {missing})", values[-1][1] if values else line0)
+    params: dict[str, float] = {}
+    for pname, (tok, line) in zip(names, values):
+        try:
+            params[pname] = _to_float(tok)
+        except ValueError:
+            raise fail(f"parameter {pname} = {tok!r} is not a number", line) from None
+    return DynRecord(model=model, bus=bus, id=ident, params=params, source=source)
+
+
+# ---------------------------------------------------------------------------------------
+# .raw reader
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RawBus:
+    """Bus record. ``ide``: 1 PQ, 2 PV, 3 slack, 4 isolated; ``gl``/``bl`` (MW/Mvar at
+    1 pu) only in revision 30 bus records."""
+
+    number: int
+    name: str
+    base_kv: float
+    ide: int
+    vm: float
+    va_deg: float
+    gl: float
+    bl: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RawLoad:
+    """Load: constant power ``pl + j ql`` (MW, Mvar), constant current ``ip + j iq``
+    (MW, Mvar at 1 pu), constant admittance ``yp - j yq`` (MW, Mvar at 1 pu; ``yq`` < 0
+    inductive, as in PSS/E)."""
+
+    bus: int
+    id: str
+    status: int
+    pl: float
+    ql: float
+    ip: float
+    iq: float
+    yp: float
+    yq: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RawShunt:
+    """Fixed shunt: ``gl`` MW absorbed, ``bl`` Mvar injected (capacitive > 0), at 1 pu."""
+
+    bus: int
+    id: str
+    status: int
+    gl: float
+    bl: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RawGenerator:
+    """Generator: ``pg``, ``qg`` MW/Mvar; ``qt``/``qb`` Q limits (Mvar); ``vs``
+    voltage set point (pu); ``mbase`` MVA; ``zr + j zx`` source impedance (pu on mbase);
+    ``pt``/``pb`` P limits (MW)."""
+
+    bus: int
+    id: str
+    pg: float
+    qg: float
+    qt: float
+    qb: float
+    vs: float
+    ireg: int
+    mbase: float
+    zr: float
+    zx: float
+    stat: int
+    rmpct: float
+    pt: float
+    pb: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RawBranch:
+    """Non-transformer branch: ``r``, ``x``, ``b`` (total charging) pu on system base;
+    ``gi + j bi``, ``gj + j bj`` line shunts at the ends (pu)."""
+
+    i: int
+    j: int
+    ckt: str
+    r: float
+    x: float
+    b: float
+    gi: float
+    bi: float
+    gj: float
+    bj: float
+    status: int
+    source: str
+
+
+@dataclass(frozen=True)
+class RawTransformer:
+    """Two-winding transformer, fields as in the raw file (codes CW, CZ, CM kept)."""
+
+    i: int
+    j: int
+    ckt: str
+    cw: int
+    cz: int
+    cm: int
+    mag1: float
+    mag2: float
+    status: int
+    r12: float
+    x12: float
+    sbase12: float
+    windv1: float
+    nomv1: float
+    ang1: float
+    windv2: float
+    nomv2: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RawSwitchedShunt:
+    """Switched shunt held at its initial susceptance ``binit`` (Mvar at 1 pu)."""
+
+    bus: int
+    status: int
+    binit: float
+    source: str
+
+
+@dataclass
+class RawData:
+    """Contents of a PSS/E raw file, in the file's units."""
+
+    path: str
+    version: int
+    base_mva: float
+    freq_hz: float
+    title: tuple[str, str]
+    buses: list[RawBus] = field(default_factory=list)
+    loads: list[RawLoad] = field(default_factory=list)
+    fixed_shunts: list[RawShunt] = field(default_factory=list)
+    generators: list[RawGenerator] = field(default_factory=list)
+    branches: list[RawBranch] = field(default_factory=list)
+    transformers: list[RawTransformer] = field(default_factory=list)
+    switched_shunts: list[RawSwitchedShunt] = field(default_factory=list)
+
+
+_SECTIONS = {
+    30: ["bus", "load", "generator", "branch", "transformer", "area", "two-terminal dc",
+         "vsc dc", "switched shunt", "impedance correction", "multi-terminal dc",
+         "multi-section line", "zone", "inter-area transfer", "owner", "facts"],
+    33: ["bus", "load", "fixed shunt", "generator", "branch", "transformer", "area",
+         "two-terminal dc", "vsc dc", "impedance correction", "multi-terminal dc",
+         "multi-section line", "zone", "inter-area transfer", "owner", "facts",
+         "switched shunt", "gne", "induction machine"],
+}
+_IGNORED = {"area", "impedance correction", "multi-section line", "zone",
+            "inter-area transfer", "owner"}
+_UNSUPPORTED = {"two-terminal dc", "vsc dc", "multi-terminal dc", "facts", "gne",
+                "induction machine"}
+
+
+class _Lines:
+    """Data lines of a raw file with their numbers; '@!' comment lines skipped."""
+
+    def __init__(self, path: Path):
+        self.name = str(path)
+        self.lines = _read_text(path)
+        self.pos = 0
+
+    def next(self) -> tuple[int, str] | None:
+        while self.pos < len(self.lines):
+            self.pos += 1
+            line = self.lines[self.pos - 1]
+            if line.lstrip().startswith("@!"):
+                continue
+            return self.pos, line
+        return None
+
+
+class _Fields:
+    """Tokens of one raw record with typed, error-reporting accessors."""
+
+    def __init__(self, toks: list[str | None], source: str, record: str):
+        self.toks = toks
+        self.source = source
+        self.record = record
+
+    def error(self, msg: str) -> CaseError:
+        return CaseError(msg, source=self.source, record=self.record)
+
+    def _get(self, i: int, name: str, conv, default):
+        tok = self.toks[i] if i < len(self.toks) else None
+        if tok is None or tok.strip() == "":
+            if default is None:
+                raise self.error(f"field {i + 1} ({name}) is missing")
+            return default
+        try:
+            return conv(tok)
+        except ValueError:
+            kind = "an integer" if conv is _to_int else "a number"
+            raise self.error(f"field {i + 1} ({name}) = {tok!r} is not {kind}") from None
+
+    def f(self, i: int, name: str, default: float | None = None) -> float:
+        return self._get(i, name, _to_float, default)
+
+    def i(self, i: int, name: str, default: int | None = None) -> int:
+        return self._get(i, name, _to_int, default)
+
+    def s(self, i: int, default: str = "1") -> str:
+        tok = self.toks[i] if i < len(self.toks) else None
+        return _unquote(tok) if tok is not None else default
+
+
+def read_raw(path: str | os.PathLike) -> RawData:
+    """Read a PSS/E power-flow raw file, revision 33 or 30.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.raw`` file.
+
+    Returns
+    -------
+    RawData
+        Case identification and the records of the supported sections (see the module
+        docstring), in the file's units.
+
+    Raises
+    ------
+    CaseError
+        Malformed or unsupported record; the message names file, line and record.
+    """
+    path = Path(path)
+    lines = _Lines(path)
+    first = lines.next()
+    if first is None:
+        raise CaseError("empty file", source=f"{path}:1")
+    ln, text = first
+    toks, _ = _split_line(text, empty_fields=True)
+    head = _Fields(toks, f"{path}:{ln}", "case identification")
+    ic = head.i(0, "IC", 0)
+    if ic != 0:
+        raise head.error(f"IC = {ic}: change-case raw files are not supported (need IC = 0)")
+    sbase = head.f(1, "SBASE", 100.0)
+    rev = head.i(2, "REV", 33)
+    freq = head.f(5, "BASFRQ", 60.0)
+    if rev not in _SECTIONS:
+        raise head.error(f"PSS/E revision {rev} is not supported (30 or 33)")
+    if sbase <= 0:
+        raise head.error(f"SBASE = {sbase} must be positive")
+    t1 = lines.next()
+    t2 = lines.next()
+    raw = RawData(path=str(path), version=rev, base_mva=sbase, freq_hz=freq,
+                  title=((t1[1] if t1 else "").strip(), (t2[1] if t2 else "").strip()))
+
+    for section in _SECTIONS[rev]:
+        ended = _read_section(lines, section, raw)
+        if ended:
+            break
+    return raw
+
+
+def _section_records(lines: _Lines, section: str):
+    """Yield (lineno, tokens) for the first line of each record until the section ends.
+
+    Returns True via StopIteration value when the file ended ('Q' or EOF).
+    """
+    while True:
+        nxt = lines.next()
+        if nxt is None:
+            return True
+        ln, text = nxt
+        stripped = text.strip()
+        if not stripped:
+            continue
+        if stripped.upper().startswith("Q") and stripped[:1].upper() == "Q" and (
+                len(stripped) == 1 or not stripped[1].isalnum()):
+            return True
+        toks, _ = _split_line(text, empty_fields=True)
+        if toks and toks[0] is not None and toks[0].strip() == "0":
+            return False
+        yield ln, toks
+
+
+def _read_section(lines: _Lines, section: str, raw: RawData) -> bool:
+    gen = _section_records(lines, section)
+    name = lines.name
+    while True:
+        try:
+            ln, toks = next(gen)
+        except StopIteration as stop:
+            return bool(stop.value)
+        src = f"{name}:{ln}"
+        if section in _IGNORED:
+            continue
+        if section in _UNSUPPORTED:
+            raise CaseError(f"{section} data are not supported (the section must be empty)",
+                            source=src, record=f"{section.upper()} {_unquote(toks[0]) if toks else ''}".strip())
+        reader = _RECORD_READERS[section]
+        reader(toks, src, raw, lines)
+
+
+def _bus_label(kind: str, toks: list[str | None]) -> str:
+    first = _unquote(toks[0]) if toks else "?"
+    return f"{kind} at bus {first}"
+
+
+def _read_bus(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("BUS", toks))
+    number = f.i(0, "I")
+    if number <= 0:
+        raise f.error(f"bus number {number} must be positive")
+    if raw.version == 33:
+        # I, NAME, BASKV, IDE, AREA, ZONE, OWNER, VM, VA, NVHI, NVLO, EVHI, EVLO
+        bus = RawBus(number, f.s(1, ""), f.f(2, "BASKV", 0.0), f.i(3, "IDE", 1),
+                     f.f(7, "VM", 1.0), f.f(8, "VA", 0.0), 0.0, 0.0, src)
+    else:
+        # I, NAME, BASKV, IDE, GL, BL, AREA, ZONE, VM, VA, OWNER
+        bus = RawBus(number, f.s(1, ""), f.f(2, "BASKV", 0.0), f.i(3, "IDE", 1),
+                     f.f(8, "VM", 1.0), f.f(9, "VA", 0.0), f.f(4, "GL", 0.0),
+                     f.f(5, "BL", 0.0), src)
+    if bus.ide not in (1, 2, 3, 4):
+        raise f.error(f"bus type IDE = {bus.ide} is not 1, 2, 3 or 4")
+    raw.buses.append(bus)
+
+
+def _read_load(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("LOAD", toks))
+    raw.loads.append(RawLoad(
+        f.i(0, "I"), f.s(1), f.i(2, "STATUS", 1), f.f(5, "PL", 0.0), f.f(6, "QL", 0.0),
+        f.f(7, "IP", 0.0), f.f(8, "IQ", 0.0), f.f(9, "YP", 0.0), f.f(10, "YQ", 0.0), src))
+
+
+def _read_fixed_shunt(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("FIXED SHUNT", toks))
+    raw.fixed_shunts.append(RawShunt(f.i(0, "I"), f.s(1), f.i(2, "STATUS", 1),
+                                     f.f(3, "GL", 0.0), f.f(4, "BL", 0.0), src))
+
+
+def _read_generator(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("GENERATOR", toks))
+    raw.generators.append(RawGenerator(
+        bus=f.i(0, "I"), id=f.s(1), pg=f.f(2, "PG", 0.0), qg=f.f(3, "QG", 0.0),
+        qt=f.f(4, "QT", 9999.0), qb=f.f(5, "QB", -9999.0), vs=f.f(6, "VS", 1.0),
+        ireg=f.i(7, "IREG", 0), mbase=f.f(8, "MBASE", raw.base_mva),
+        zr=f.f(9, "ZR", 0.0), zx=f.f(10, "ZX", 1.0), stat=f.i(14, "STAT", 1),
+        rmpct=f.f(15, "RMPCT", 100.0), pt=f.f(16, "PT", 9999.0), pb=f.f(17, "PB", -9999.0),
+        source=src))
+
+
+def _read_branch(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("BRANCH", toks))
+    i, j = f.i(0, "I"), abs(f.i(1, "J"))
+    raw.branches.append(RawBranch(
+        i=abs(i), j=j, ckt=f.s(2), r=f.f(3, "R", 0.0), x=f.f(4, "X"), b=f.f(5, "B", 0.0),
+        gi=f.f(9, "GI", 0.0), bi=f.f(10, "BI", 0.0), gj=f.f(11, "GJ", 0.0),
+        bj=f.f(12, "BJ", 0.0), status=f.i(13, "ST", 1), source=src))
+
+
+def _read_transformer(toks, src, raw: RawData, lines: _Lines) -> None:
+    f = _Fields(toks, src, _bus_label("TRANSFORMER", toks))
+    i, j, k = abs(f.i(0, "I")), abs(f.i(1, "J")), f.i(2, "K", 0)
+    if k != 0:
+        raise f.error(f"three-winding transformer {i}-{j}-{k} is not supported")
+    cw, cz, cm = f.i(4, "CW", 1), f.i(5, "CZ", 1), f.i(6, "CM", 1)
+    mag1, mag2 = f.f(7, "MAG1", 0.0), f.f(8, "MAG2", 0.0)
+    stat = f.i(11, "STAT", 1)
+    ckt = f.s(3)
+    recs = []
+    for n in (2, 3, 4):
+        nxt = lines.next()
+        if nxt is None:
+            raise f.error(f"end of file inside the record (line {n} of 4 missing)")
+        ln, text = nxt
+        t, _ = _split_line(text, empty_fields=True)
+        recs.append(_Fields(t, f"{lines.name}:{ln}", f.record + f" (line {n} of 4)"))
+    r2, r3, r4 = recs
+    for code, name, allowed in ((cw, "CW", (1, 2, 3)), (cz, "CZ", (1, 2, 3)),
+                                (cm, "CM", (1, 2))):
+        if code not in allowed:
+            raise f.error(f"{name} = {code} is not one of {allowed}")
+    raw.transformers.append(RawTransformer(
+        i=i, j=j, ckt=ckt, cw=cw, cz=cz, cm=cm, mag1=mag1, mag2=mag2, status=stat,
+        r12=r2.f(0, "R1-2", 0.0), x12=r2.f(1, "X1-2"), sbase12=r2.f(2, "SBASE1-2", raw.base_mva),
+        windv1=r3.f(0, "WINDV1", 1.0), nomv1=r3.f(1, "NOMV1", 0.0), ang1=r3.f(2, "ANG1", 0.0),
+        windv2=r4.f(0, "WINDV2", 1.0), nomv2=r4.f(1, "NOMV2", 0.0), source=src))
+
+
+def _read_switched_shunt(toks, src, raw: RawData, lines) -> None:
+    f = _Fields(toks, src, _bus_label("SWITCHED SHUNT", toks))
+    if raw.version == 33:
+        # I, MODSW, ADJM, STAT, VSWHI, VSWLO, SWREM, RMPCT, RMIDNT, BINIT, N1, B1, ...
+        raw.switched_shunts.append(RawSwitchedShunt(f.i(0, "I"), f.i(3, "STAT", 1),
+                                                    f.f(9, "BINIT", 0.0), src))
+    else:
+        # I, MODSW, VSWHI, VSWLO, SWREM, RMPCT, RMIDNT, BINIT, N1, B1, ...
+        raw.switched_shunts.append(RawSwitchedShunt(f.i(0, "I"), 1, f.f(7, "BINIT", 0.0), src))
+
+
+_RECORD_READERS = {
+    "bus": _read_bus,
+    "load": _read_load,
+    "fixed shunt": _read_fixed_shunt,
+    "generator": _read_generator,
+    "branch": _read_branch,
+    "transformer": _read_transformer,
+    "switched shunt": _read_switched_shunt,
+}

@@ -1,0 +1,231 @@
+"""Linear, MLP and LSTM policies in numpy, evaluated for K candidates in one call.
+
+Parameters are one flat vector (P,) per candidate; ``bind(params (K, P))`` unflattens a batch
+once into per-layer arrays, and the bound network maps observations (K, obs_dim) to raw
+outputs (K, out_dim). An :class:`ActionHead` turns raw outputs into env actions: Box actions
+are squashed by tanh to the bounds, Discrete actions are the argmax of the logits.
+
+>>> p = make_policy("mlp", obs_dim=3, out_dim=1, hidden=[16])
+>>> net = p.bind(np.zeros((2, p.n_params)))
+>>> net(np.ones((2, 3))).shape
+(2, 1)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Named blocks of the flat parameter vector: name -> (start, shape)."""
+
+    blocks: tuple[tuple[str, tuple[int, ...]], ...]
+
+    @property
+    def size(self) -> int:
+        return sum(int(np.prod(shape)) for _, shape in self.blocks)
+
+    def unflatten(self, params: np.ndarray) -> dict[str, np.ndarray]:
+        """params (K, P) -> {name: (K, *shape)} (copies into contiguous arrays once)."""
+        out, start = {}, 0
+        for name, shape in self.blocks:
+            n = int(np.prod(shape))
+            out[name] = np.ascontiguousarray(params[:, start:start + n]).reshape(len(params), *shape)
+            start += n
+        return out
+
+    def init(self, rng: np.random.Generator) -> np.ndarray:
+        """Random flat parameters: weights ~ N(0, 1/fan_in), biases 0."""
+        parts = []
+        for name, shape in self.blocks:
+            if name.startswith("b"):
+                parts.append(np.zeros(int(np.prod(shape))))
+            else:
+                parts.append(rng.standard_normal(int(np.prod(shape))) / np.sqrt(shape[-1]))
+        return np.concatenate(parts)
+
+
+def _affine(w: np.ndarray, x: np.ndarray, b: np.ndarray | None) -> np.ndarray:
+    """Per-candidate w (K, out, in) @ x (K, in) (+ b (K, out))."""
+    y = np.matmul(w, x[:, :, None])[:, :, 0]
+    return y if b is None else y + b
+
+
+class Policy:
+    """A parameter layout plus a forward rule; ``bind`` fixes K candidates' parameters."""
+
+    kind: str
+
+    def __init__(self, obs_dim: int, out_dim: int, layout: Layout):
+        self.obs_dim, self.out_dim, self.layout = obs_dim, out_dim, layout
+
+    @property
+    def n_params(self) -> int:
+        return self.layout.size
+
+    def spec(self) -> dict:
+        """What it takes to rebuild this policy (saved with policy.npz)."""
+        raise NotImplementedError
+
+    def bind(self, params: np.ndarray) -> BoundNetwork:
+        params = np.atleast_2d(np.asarray(params, dtype=np.float64))
+        if params.shape[1] != self.n_params:
+            raise ValueError(f"{self.kind} policy has {self.n_params} parameters, got {params.shape[1]}")
+        return BoundNetwork(self, self.layout.unflatten(params), len(params))
+
+    def initial_state(self, k: int) -> tuple:
+        return ()
+
+    def step(self, weights: dict, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        raise NotImplementedError
+
+
+class BoundNetwork:
+    """K candidates' networks with their recurrent state; call on obs (K, obs_dim)."""
+
+    def __init__(self, policy: Policy, weights: dict, k: int):
+        self.policy, self.weights, self.k = policy, weights, k
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new rollout: clears recurrent state."""
+        self.state = self.policy.initial_state(self.k)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        out, self.state = self.policy.step(self.weights, obs, self.state)
+        return out
+
+
+class Linear(Policy):
+    kind = "linear"
+
+    def __init__(self, obs_dim: int, out_dim: int, bias: bool = False):
+        blocks = [("w", (out_dim, obs_dim))] + ([("b", (out_dim,))] if bias else [])
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        self.bias = bias
+
+    def spec(self) -> dict:
+        return {"kind": self.kind, "bias": self.bias}
+
+    def step(self, weights, obs, state):
+        return _affine(weights["w"], obs, weights.get("b")), state
+
+
+class MLP(Policy):
+    kind = "mlp"
+
+    def __init__(self, obs_dim: int, out_dim: int, hidden: list[int], activation: str = "tanh", bias: bool = True):
+        sizes = [obs_dim, *hidden, out_dim]
+        blocks = []
+        for i, (n_in, n_out) in enumerate(zip(sizes, sizes[1:])):
+            blocks.append((f"w{i}", (n_out, n_in)))
+            if bias:
+                blocks.append((f"b{i}", (n_out,)))
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        self.hidden, self.activation, self.bias = list(hidden), activation, bias
+        self._act = ACTIVATIONS[activation]
+
+    def spec(self) -> dict:
+        return {"kind": self.kind, "hidden": self.hidden, "activation": self.activation, "bias": self.bias}
+
+    def step(self, weights, obs, state):
+        x = obs
+        last = len(self.hidden)
+        for i in range(last + 1):
+            x = _affine(weights[f"w{i}"], x, weights.get(f"b{i}"))
+            if i < last:
+                x = self._act(x)
+        return x, state
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+class LSTM(Policy):
+    """Stacked LSTM layers (gates i, f, g, o) and a linear output head."""
+
+    kind = "lstm"
+
+    def __init__(self, obs_dim: int, out_dim: int, hidden: list[int], bias: bool = True):
+        blocks = []
+        n_in = obs_dim
+        for i, h in enumerate(hidden):
+            blocks += [(f"w{i}", (4 * h, n_in)), (f"u{i}", (4 * h, h))]
+            if bias:
+                blocks.append((f"b{i}", (4 * h,)))
+            n_in = h
+        blocks.append(("w_out", (out_dim, n_in)))
+        if bias:
+            blocks.append(("b_out", (out_dim,)))
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        self.hidden, self.bias = list(hidden), bias
+
+    def spec(self) -> dict:
+        return {"kind": self.kind, "hidden": self.hidden, "bias": self.bias}
+
+    def initial_state(self, k: int) -> tuple:
+        return tuple((np.zeros((k, h)), np.zeros((k, h))) for h in self.hidden)
+
+    def step(self, weights, obs, state):
+        x, new_state = obs, []
+        for i, (h_prev, c_prev) in enumerate(state):
+            gates = _affine(weights[f"w{i}"], x, weights.get(f"b{i}")) + _affine(weights[f"u{i}"], h_prev, None)
+            i_g, f_g, g_g, o_g = np.split(gates, 4, axis=1)
+            c = _sigmoid(f_g) * c_prev + _sigmoid(i_g) * np.tanh(g_g)
+            x = _sigmoid(o_g) * np.tanh(c)
+            new_state.append((x, c))
+        return _affine(weights["w_out"], x, weights.get("b_out")), tuple(new_state)
+
+
+def make_policy(kind: str, obs_dim: int, out_dim: int, hidden=(16,), activation: str = "tanh",
+                bias: bool = True) -> Policy:
+    """Build a policy by name ('linear', 'mlp', 'lstm')."""
+    if kind == "linear":
+        return Linear(obs_dim, out_dim, bias=bias)
+    if kind == "mlp":
+        return MLP(obs_dim, out_dim, list(hidden), activation=activation, bias=bias)
+    if kind == "lstm":
+        return LSTM(obs_dim, out_dim, list(hidden), bias=bias)
+    raise ValueError(f"unknown policy kind {kind!r}: choose linear, mlp or lstm")
+
+
+class ActionHead:
+    """Raw network outputs (K, out_dim) -> env actions, for a Box or a Discrete action space."""
+
+    def __init__(self, space: gym.Space):
+        if isinstance(space, gym.spaces.Discrete):
+            self.discrete, self.out_dim, self.start = True, int(space.n), int(space.start)
+        elif isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
+            self.discrete, self.out_dim = False, int(space.shape[0])
+            low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+            if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+                low, high = np.where(np.isfinite(low), low, -1.0), np.where(np.isfinite(high), high, 1.0)
+            self.center, self.half = (high + low) / 2, (high - low) / 2
+            self.dtype = space.dtype
+        else:
+            raise TypeError(f"unsupported action space {space}: need Discrete or a flat Box")
+
+    def __call__(self, raw: np.ndarray) -> np.ndarray:
+        if self.discrete:
+            return raw.argmax(axis=1) + self.start
+        return (self.center + self.half * np.tanh(raw)).astype(self.dtype, copy=False)
+
+    def spec(self) -> dict:
+        if self.discrete:
+            return {"discrete": True, "n": self.out_dim, "start": self.start}
+        return {"discrete": False, "low": (self.center - self.half).tolist(),
+                "high": (self.center + self.half).tolist(), "dtype": str(np.dtype(self.dtype))}
+
+    @classmethod
+    def from_spec(cls, spec: dict) -> ActionHead:
+        if spec["discrete"]:
+            return cls(gym.spaces.Discrete(spec["n"], start=spec.get("start", 0)))
+        dtype = np.dtype(spec.get("dtype", "float32"))
+        return cls(gym.spaces.Box(np.array(spec["low"], dtype=dtype), np.array(spec["high"], dtype=dtype), dtype=dtype))

@@ -1,0 +1,132 @@
+"""The training loop: ask -> workflow -> tell, with metrics, evaluation and checkpoints."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from exarl import noise
+from exarl._version import __version__
+from exarl.actor import Actor, build_policy, probe_spaces
+from exarl.agents.ars import ARS, ARSParams, ARSState
+from exarl.config import Config
+from exarl.runs import RunDir
+from exarl.workflows import Workflow
+from exarl.workflows.sync import LocalSync
+
+
+@dataclass
+class Run:
+    """A finished (or interrupted) training run."""
+
+    path: Path
+    state: ARSState
+    metrics: list[dict] = field(default_factory=list)
+    interrupted: bool = False
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.state.theta
+
+    @property
+    def final_eval(self) -> float | None:
+        evals = [r["eval_return"] for r in self.metrics if r.get("eval_return") is not None]
+        return evals[-1] if evals else None
+
+
+class Trainer:
+    """Drives one run. ``on_iteration(row)`` is called after every iteration (progress display)."""
+
+    def __init__(self, config: Config, workflow: Workflow | None = None,
+                 on_iteration: Callable[[dict], None] | None = None):
+        self.config = config
+        self.policy, self.head = build_policy(config, *probe_spaces(config.env))
+        if workflow is None:
+            workflow = LocalSync(Actor(config, config.train.batch or 2 * config.agent.n_directions))
+        self.workflow = workflow
+        self.on_iteration = on_iteration or (lambda row: None)
+        a = config.agent
+        self.agent = ARS(ARSParams(
+            n_params=self.policy.n_params, n_directions=a.n_directions, top_directions=a.top_directions,
+            decay=a.decay, normalize_obs=a.normalize_obs, reward_shift=a.reward_shift,
+            episodes_per_candidate=a.episodes_per_candidate, seed=config.train.seed))
+
+    def initial_state(self) -> ARSState:
+        a, seed = self.config.agent, self.config.train.seed
+        theta0 = (self.policy.layout.init(noise.generator(seed, noise.INIT)) if a.init == "random"
+                  else np.zeros(self.policy.n_params))
+        return self.agent.init(theta0, a.step_size, a.noise, self.policy.obs_dim)
+
+    def resume_state(self) -> tuple[ARSState, float]:
+        ckpt = self.run.latest_checkpoint()
+        if len(ckpt.state.theta) != self.policy.n_params:
+            raise ValueError(f"{self.run.path}: checkpoint has {len(ckpt.state.theta)} parameters, "
+                             f"the configured policy {self.policy.n_params}")
+        self.run.truncate_metrics(ckpt.state.iteration)
+        return ckpt.state, ckpt.wall_time_s
+
+    def _done(self, state: ARSState) -> bool:
+        t = self.config.train
+        return state.iteration >= t.iterations or (t.max_env_steps > 0 and state.env_steps >= t.max_env_steps)
+
+    def _eval_due(self, state: ARSState) -> bool:
+        every = self.config.train.eval_every
+        return self._done(state) or (every > 0 and state.iteration % every == 0)
+
+    def train(self, run: RunDir, resume: bool = False) -> Run:
+        """Train into ``run`` (continuing its last checkpoint if ``resume``)."""
+        self.run = run
+        t = self.config.train
+        state, wall0 = self.resume_state() if resume else (self.initial_state(), 0.0)
+        start = time.perf_counter() - wall0
+        interrupted = False
+        try:
+            while not self._done(state):
+                t0 = time.perf_counter()
+                candidates = self.agent.ask(state)
+                results = self.workflow.evaluate(candidates)
+                t1 = time.perf_counter()
+                state, row = self.agent.tell(state, candidates, results)
+                t2 = time.perf_counter()
+                if self._eval_due(state):
+                    returns = self.evaluate(state)
+                    row.update(eval_return=float(returns.mean()), eval_std=float(returns.std()))
+                t3 = time.perf_counter()
+                row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
+                           rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2, **results.extra)
+                self.run.append_metrics(row)
+                if state.iteration % t.checkpoint_every == 0:
+                    self.run.save_checkpoint(state, t3 - start, t.keep_checkpoints)
+                self.on_iteration(row)
+        except KeyboardInterrupt:
+            interrupted = True
+        self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
+        self.save_policy(state)
+        return Run(self.run.path, state, self.run.metrics(), interrupted)
+
+    def evaluate(self, state: ARSState) -> np.ndarray:
+        """Returns of theta itself on ``eval_episodes`` seeded episodes (no normalizer update)."""
+        normalizer = self.agent.ask(state).normalizer
+        return self.workflow.evaluate_policy(state.theta, normalizer, self.config.train.seed, state.iteration,
+                                             self.config.train.eval_episodes)
+
+    def save_policy(self, state: ARSState) -> None:
+        normalizer = self.agent.ask(state).normalizer
+        meta = {
+            "exarl_version": __version__,
+            "env": {"id": self.config.env.id, "kwargs": self.config.env.kwargs,
+                    "max_episode_steps": self.config.env.max_episode_steps},
+            "policy": self.policy.spec(),
+            "obs_dim": self.policy.obs_dim,
+            "action": self.head.spec(),
+            "iteration": state.iteration,
+            "env_steps": state.env_steps,
+        }
+        self.run.save_policy(state.theta, normalizer, meta)
+
+    def close(self) -> None:
+        self.workflow.close()
