@@ -69,7 +69,11 @@ def _train_config(args):
     if args.resume:
         if args.config or args.env or args.seed is not None or args.set:
             raise ConfigError("--resume continues a run with its own config; only --iterations may change")
-        return load_config(Path(args.resume) / "config.toml", overrides)
+        from exarl.runs import RunDir
+
+        run_dir = RunDir.open(args.resume)
+        run_dir.latest_checkpoint()  # fail early on a run without a usable checkpoint
+        return load_config(run_dir.path / "config.toml", overrides)
     return load_config(args.config, overrides)
 
 
@@ -80,13 +84,11 @@ def cmd_train(args) -> int:
     from exarl.trainer import Trainer
 
     config = _train_config(args)
-    if args.resume:
-        run_dir = RunDir.open(args.resume)
-        run_dir.latest_checkpoint()  # fail early on a run without a usable checkpoint
     progress = TrainingProgress(config, enabled=not args.quiet)
     trainer = Trainer(config, on_iteration=progress.update)
     try:
         if args.resume:
+            run_dir = RunDir.open(args.resume)
             run_dir.save_config(config)
         else:
             run_dir = RunDir.create(args.out, config)

@@ -44,16 +44,41 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
         raise ValueError(f"{n} seeds for a pool of {k}")
     obs = pool.reset(list(seeds) + [seeds[-1]] * (k - n))
     net.reset()
-    dim = obs.shape[1]
-    returns, steps = np.zeros(k), np.zeros(k, dtype=np.int64)
-    obs_sum, obs_sq = np.zeros((k, dim)), np.zeros((k, dim))
+    trace = _Trace(k, obs.shape[1])
     active = np.arange(k) < n
-    while active.any():
-        obs_sum[active] += obs[active]
-        obs_sq[active] += obs[active] ** 2
-        actions = head(net(normalize(obs)))
-        obs, reward, done = pool.step(actions, active)
-        returns[active] += reward[active] - reward_shift
-        steps[active] += 1
-        active &= ~done
-    return EpisodeBatch(returns, steps, obs_sum, obs_sq)
+    while True:
+        trace.record(obs, active)
+        obs, reward, done = pool.step(head(net(normalize(obs))), active)
+        trace.reward(reward)
+        active = active & ~done
+        if not active.any():
+            break
+    return trace.result(reward_shift)
+
+
+class _Trace:
+    """Per-step observations, rewards and active masks, buffered; reduced once at the end."""
+
+    def __init__(self, k: int, dim: int, capacity: int = 256):
+        self.t = 0
+        self.obs = np.empty((capacity, k, dim))
+        self.rewards = np.empty((capacity, k))
+        self.active = np.empty((capacity, k), dtype=bool)
+
+    def record(self, obs: np.ndarray, active: np.ndarray) -> None:
+        if self.t == len(self.active):
+            self.obs, self.rewards, self.active = (
+                np.concatenate([a, np.empty_like(a)]) for a in (self.obs, self.rewards, self.active))
+        self.obs[self.t] = obs
+        self.active[self.t] = active
+
+    def reward(self, reward: np.ndarray) -> None:
+        self.rewards[self.t] = reward
+        self.t += 1
+
+    def result(self, reward_shift: float) -> EpisodeBatch:
+        active = self.active[:self.t]
+        weights = active[:, :, None]
+        obs = np.where(weights, self.obs[:self.t], 0.0)
+        returns = np.where(active, self.rewards[:self.t] - reward_shift, 0.0).sum(axis=0)
+        return EpisodeBatch(returns, active.sum(axis=0), obs.sum(axis=0), (obs**2).sum(axis=0))

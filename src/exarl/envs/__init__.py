@@ -81,14 +81,21 @@ def make_pool(config: EnvConfig, k: int, comm: Any = None) -> Pool:
             kwargs["max_episode_steps"] = config.max_episode_steps
         pool = _construct(ctor, config.id, num_envs=k, **kwargs)
     else:
-        def make_one():
-            env = _construct(ctor, config.id, **kwargs)
-            if config.max_episode_steps:
-                env = gym.wrappers.TimeLimit(env, config.max_episode_steps)
-            return env
-        pool = ListPool(make_one, k)
+        pool = ListPool([_make_one(ctor, config, kwargs, check=(i == 0)) for i in range(k)])
     check_spaces(pool, config.id)
     return pool
+
+
+def _make_one(ctor: Any, config: EnvConfig, kwargs: dict, check: bool) -> gym.Env:
+    """One env copy. Only the first keeps Gymnasium's passive env checker: it catches API
+    errors of a user's env on the first reset and step; on every copy it would only cost time."""
+    if config.id in gym.registry:
+        kwargs = {**kwargs, "disable_env_checker": not check}
+        if config.max_episode_steps:
+            kwargs["max_episode_steps"] = config.max_episode_steps
+        return _construct(ctor, config.id, **kwargs)
+    env = _construct(ctor, config.id, **kwargs)
+    return gym.wrappers.TimeLimit(env, config.max_episode_steps) if config.max_episode_steps else env
 
 
 def _accepts(ctor: Any, name: str) -> bool:

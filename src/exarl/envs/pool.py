@@ -9,7 +9,7 @@ Gymnasium envs.
 
 from __future__ import annotations
 
-from typing import Callable, Protocol, Sequence
+from typing import Protocol, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -32,11 +32,11 @@ class Pool(Protocol):
 
 
 class ListPool:
-    """K Gymnasium envs built by ``make_env``; only active copies are stepped."""
+    """K Gymnasium envs; only active copies are stepped."""
 
-    def __init__(self, make_env: Callable[[], gym.Env], k: int):
-        self.envs = [make_env() for _ in range(k)]
-        self.num_envs = k
+    def __init__(self, envs: Sequence[gym.Env]):
+        self.envs = list(envs)
+        k = self.num_envs = len(self.envs)
         self.observation_space = self.envs[0].observation_space
         self.action_space = self.envs[0].action_space
         dim = self.observation_space.shape[0] if self.observation_space.shape else 0
@@ -52,9 +52,10 @@ class ListPool:
 
     def step(self, actions: np.ndarray, active: np.ndarray):
         obs, reward, done = self._obs, self._reward, self._done
-        for i in np.flatnonzero(active):
-            o, r, terminated, truncated, _ = self.envs[i].step(actions[i])
-            obs[i], reward[i], done[i] = o, r, terminated or truncated
+        for i, (env, is_active) in enumerate(zip(self.envs, active.tolist())):
+            if is_active:
+                o, r, terminated, truncated, _ = env.step(actions[i])
+                obs[i], reward[i], done[i] = o, r, terminated or truncated
         return obs, reward, done
 
     def close(self) -> None:

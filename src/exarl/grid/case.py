@@ -333,8 +333,9 @@ class Case:
             "provenance": self.provenance,
             "buses": _table(
                 ["number", "name", "kind", "base_kv", "vm", "va_deg"],
-                [num, self.bus_names, self.bus_kind, self.bus_base_kv, np.abs(self.v0),
-                 np.degrees(np.angle(self.v0))]),
+                # 15 digits: drop the last-ulp noise of abs()/angle() of v0
+                [num, self.bus_names, self.bus_kind, self.bus_base_kv,
+                 _round15(np.abs(self.v0)), _round15(np.degrees(np.angle(self.v0)))]),
             "loads": _table(
                 ["bus", "id", "status", "p", "q", "ip", "iq", "g", "b", "motor_fraction"],
                 [num[ld.bus], ld.id, ld.status, ld.p, ld.q, ld.ip, ld.iq, ld.g, ld.b,
@@ -482,6 +483,10 @@ def _py(v):
             raise ValueError("non-finite value in case data")
         return 0.0 if v == 0 else v  # no -0.0
     return str(v) if not isinstance(v, (int, str)) else v
+
+
+def _round15(a: np.ndarray) -> list[float]:
+    return [float(f"{x:.15g}") for x in a]
 
 
 def _table(columns: list[str], arrays: list) -> dict:

@@ -10,10 +10,10 @@ States: sensed voltage ``vm`` (TR), lead-lag ``vll`` (TC/TB), regulator output `
     d efd/dt = (vr - (KE + Se(efd)) efd) / TE
     d xf/dt  = (KF/TF efd - xf) / TF
 
-``Se(efd) = B (efd - A)^2 / efd`` through (E1, SE(E1)) and (E2, SE(E2)) (PSS/E quadratic).
+``Se(efd) = B (efd - A)^2 / efd`` through (E1, SE1) and (E2, SE2) (PSS/E quadratic).
 A zero TR, TB or TA makes that block algebraic. Reference: IEEE Std 421.5 (DC1A),
 PSS/E Model Library. Note: GridPACK's ``exdc1.cpp`` omits TE and saturation (it
-integrates ``d efd/dt = vr - KE efd``); pass ``TE=1, SE(E1)=0, SE(E2)=0`` as overrides to
+integrates ``d efd/dt = vr - KE efd``); pass ``TE=1, SE1=0, SE2=0`` as overrides to
 reproduce it (``tests/grid/test_gridpack_reference.py`` does).
 """
 
@@ -41,11 +41,11 @@ PARAMS = (
     Param("TE", None, "s", "exciter time constant", "positive"),
     Param("KF", None, "pu", "rate feedback gain", "nonnegative"),
     Param("TF1", None, "s", "rate feedback time constant", "positive"),
-    Param("SWITCH", 0.0, "-", "PSS/E switch (unused)"),
+    Param("Switch", 0.0, "-", "PSS/E switch (unused)"),
     Param("E1", 0.0, "pu", "field voltage of first saturation point", "nonnegative"),
-    Param("SE(E1)", 0.0, "pu", "saturation at E1", "nonnegative"),
+    Param("SE1", 0.0, "pu", "saturation at E1", "nonnegative"),
     Param("E2", 0.0, "pu", "field voltage of second saturation point", "nonnegative"),
-    Param("SE(E2)", 0.0, "pu", "saturation at E2", "nonnegative"),
+    Param("SE2", 0.0, "pu", "saturation at E2", "nonnegative"),
 )
 
 
@@ -53,7 +53,7 @@ def _sat(p, efd):
     if "_satA" not in p:
         e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
         e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
-        p["_satA"], p["_satB"] = quadratic_saturation(p["SE(E1)"], p["SE(E2)"], e1, e2)
+        p["_satA"], p["_satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
     return saturation(efd, p["_satA"], p["_satB"])
 
 

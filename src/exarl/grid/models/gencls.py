@@ -9,7 +9,7 @@ Equations (machine MVA base; ``omega`` is the speed *deviation*, pu)::
     d omega / dt = ((Pm - D omega) / (1 + omega) - Pe) / (2 H)
 
 The dyr record has only H and D; ``Ra`` and ``X'd`` come from the generator's source
-impedance ZSORCE in the raw file (PSS/E convention), passed in as ``ZR``/``ZX``.
+impedance ZSORCE in the raw file (PSS/E convention), passed in as ``ra``/``xs``.
 Reference: PSS/E Model Library, GENCLS; GridPACK ``classical.cpp`` (same equations).
 """
 
@@ -27,14 +27,14 @@ OMEGA_B = 2.0 * np.pi * 60.0
 PARAMS = (
     Param("H", None, "s", "inertia constant (machine base)", "positive"),
     Param("D", 0.0, "pu", "damping (machine base, per pu speed)", "nonnegative"),
-    Param("ZR", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative"),
-    Param("ZX", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
+    Param("ra", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative"),
+    Param("xs", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
 )
 
 
 def admittance(p):
     """Norton admittance, shape (n, 1), machine base."""
-    return 1.0 / (p["ZR"] + 1j * p["ZX"])
+    return 1.0 / (p["ra"] + 1j * p["xs"])
 
 
 def init(p, v, s):
@@ -51,7 +51,7 @@ def init(p, v, s):
     x : array (2, n, 1); efd : None; pm : array (n, 1) mechanical power (pu machine base)
     """
     i = np.conj(s / v)
-    e = v + (p["ZR"] + 1j * p["ZX"]) * i
+    e = v + (p["ra"] + 1j * p["xs"]) * i
     p["E0"] = np.abs(e)
     x = np.stack([np.angle(e), np.zeros(e.shape)])
     pm = np.real(e * np.conj(i))

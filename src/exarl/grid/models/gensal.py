@@ -12,9 +12,9 @@ Norton source: ``I = (E'' - V) / (Ra + j X''d)`` with, in the rotor frame
     LadIfd = eqp (1 + Se(eqp)) + (Xd - X'd) (Id + (X'd - X''d)/(X'd - Xl)^2 (eqp - psikd - (X'd - Xl) Id))
     d delta/dt  = omega_b omega
     d omega/dt  = ((Pm - D omega)/(1 + omega) - Te) / (2 H)
-    d eqp/dt    = (Efd - LadIfd) / T'do
-    d psikd/dt  = (eqp - psikd - (X'd - Xl) Id) / T''do
-    d psiqpp/dt = (-psiqpp - (Xq - X''d) Iq) / T''qo
+    d eqp/dt    = (Efd - LadIfd) / Td10
+    d psikd/dt  = (eqp - psikd - (X'd - Xl) Id) / Td20
+    d psiqpp/dt = (-psiqpp - (Xq - X''d) Iq) / Tq20
 
 ``Se(x) = B (x - A)^2 / x`` through ``Se(1.0) = S1``, ``Se(1.2) = S12``.
 References: PSS/E Model Library (GENSAL); GridPACK ``gensal.cpp`` uses the same equations.
@@ -32,19 +32,19 @@ STATES = ("delta", "omega", "eqp", "psikd", "psiqpp")
 OMEGA_B = 2.0 * np.pi * 60.0
 
 PARAMS = (
-    Param("T'do", None, "s", "d-axis transient open-circuit time constant", "positive"),
-    Param("T''do", None, "s", "d-axis subtransient open-circuit time constant", "positive"),
-    Param("T''qo", None, "s", "q-axis subtransient open-circuit time constant", "positive"),
+    Param("Td10", None, "s", "d-axis transient open-circuit time constant", "positive"),
+    Param("Td20", None, "s", "d-axis subtransient open-circuit time constant", "positive"),
+    Param("Tq20", None, "s", "q-axis subtransient open-circuit time constant", "positive"),
     Param("H", None, "s", "inertia constant", "positive"),
     Param("D", 0.0, "pu", "speed damping", "nonnegative"),
     Param("Xd", None, "pu", "d-axis synchronous reactance", "positive"),
     Param("Xq", None, "pu", "q-axis synchronous reactance", "positive"),
-    Param("X'd", None, "pu", "d-axis transient reactance", "positive"),
-    Param("X''d", None, "pu", "subtransient reactance (= X''q)", "positive"),
+    Param("Xd1", None, "pu", "d-axis transient reactance", "positive"),
+    Param("Xd2", None, "pu", "subtransient reactance (= X''q)", "positive"),
     Param("Xl", None, "pu", "stator leakage reactance", "nonnegative"),
-    Param("S(1.0)", 0.0, "pu", "saturation at 1.0 pu flux", "nonnegative"),
-    Param("S(1.2)", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
-    Param("ZR", 0.0, "pu", "armature resistance Ra (raw ZSORCE real part)", "nonnegative"),
+    Param("S10", 0.0, "pu", "saturation at 1.0 pu flux", "nonnegative"),
+    Param("S12", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
+    Param("ra", 0.0, "pu", "armature resistance Ra (raw ZSORCE real part)", "nonnegative"),
 )
 
 
@@ -52,7 +52,7 @@ def check(p):
     """Reactance ordering violations as messages (index, text)."""
     bad = []
     for i in range(p["Xd"].shape[0]):
-        xd, xdp, xdpp, xl = (float(p[k][i, 0]) for k in ("Xd", "X'd", "X''d", "Xl"))
+        xd, xdp, xdpp, xl = (float(p[k][i, 0]) for k in ("Xd", "Xd1", "Xd2", "Xl"))
         if not (xd >= xdp > xdpp > xl):
             bad.append((i, f"need Xd >= X'd > X''d > Xl, got {xd:g}, {xdp:g}, {xdpp:g}, {xl:g}"))
     return bad
@@ -60,12 +60,12 @@ def check(p):
 
 def admittance(p):
     """Norton admittance 1/(Ra + j X''d), shape (n, 1), machine base."""
-    return 1.0 / (p["ZR"] + 1j * p["X''d"])
+    return 1.0 / (p["ra"] + 1j * p["Xd2"])
 
 
 def _sat(p, x):
     if "_satA" not in p:
-        p["_satA"], p["_satB"] = quadratic_saturation(p["S(1.0)"], p["S(1.2)"])
+        p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
     return saturation(x, p["_satA"], p["_satB"])
 
 
@@ -74,7 +74,7 @@ def init(p, v, s):
 
     Returns ``(x (5, n, 1), efd (n, 1), pm (n, 1))``.
     """
-    ra, xq, xpp, xp, xl, xd = p["ZR"], p["Xq"], p["X''d"], p["X'd"], p["Xl"], p["Xd"]
+    ra, xq, xpp, xp, xl, xd = p["ra"], p["Xq"], p["Xd2"], p["Xd1"], p["Xl"], p["Xd"]
     i = np.conj(s / v)
     delta = np.angle(v + (ra + 1j * xq) * i)
     rot = np.exp(-1j * delta)
@@ -92,14 +92,14 @@ def init(p, v, s):
 
 def source(p, x):
     """Internal voltage E'' (n, B) complex, network frame."""
-    xp, xpp, xl = p["X'd"], p["X''d"], p["Xl"]
+    xp, xpp, xl = p["Xd1"], p["Xd2"], p["Xl"]
     psidpp = (x[2] * (xpp - xl) + x[3] * (xp - xpp)) / (xp - xl)
     return (1.0 + x[1]) * (psidpp + 1j * x[4]) * np.exp(1j * x[0])
 
 
 def derivatives(p, x, v, efd, pm, dx):
     """Fill ``dx`` (5, n, B) given terminal voltage ``v`` (n, B) complex; returns Te."""
-    xp, xpp, xl, xd, xq = p["X'd"], p["X''d"], p["Xl"], p["Xd"], p["Xq"]
+    xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
     delta, w, eqp, psikd, psiqpp = x
     psidpp = (eqp * (xpp - xl) + psikd * (xp - xpp)) / (xp - xl)
     rot = np.exp(1j * delta)
@@ -111,7 +111,7 @@ def derivatives(p, x, v, efd, pm, dx):
     ladifd = eqp * (1.0 + _sat(p, eqp)) + (xd - xp) * (id_ + (xp - xpp) / (xp - xl) ** 2 * kd)
     dx[0] = OMEGA_B * w
     dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) / (2.0 * p["H"])
-    dx[2] = (efd - ladifd) / p["T'do"]
-    dx[3] = kd / p["T''do"]
-    dx[4] = (-psiqpp - (xq - xpp) * iq) / p["T''qo"]
+    dx[2] = (efd - ladifd) / p["Td10"]
+    dx[3] = kd / p["Td20"]
+    dx[4] = (-psiqpp - (xq - xpp) * iq) / p["Tq20"]
     return te

@@ -1,7 +1,7 @@
 """WSIEG1: WECC-modified IEEE type 1 steam-turbine governor (PSS/E WSIEG1 / IEEEG1).
 
 States: speed lead-lag ``xll`` (K (1 + s T2)/(1 + s T1)), gate position ``gv``
-(integrator with rate limits Uc..Uo and position limits Pmin..Pmax, non-windup) and the
+(integrator with rate limits UC..UO and position limits Pmin..Pmax, non-windup) and the
 four turbine stages ``x4..x7`` (lags T4..T7)::
 
     y      = K (T2/T1 omega) + xll ;  d xll/dt = (K omega (1 - T2/T1) - xll) / T1   (y = K omega if T1 = 0)
@@ -38,8 +38,8 @@ PARAMS = (
     Param("T1", 0.0, "s", "governor lag", "nonnegative"),
     Param("T2", 0.0, "s", "governor lead", "nonnegative"),
     Param("T3", None, "s", "valve positioner time constant", "positive"),
-    Param("Uo", None, "pu/s", "maximum valve opening rate"),
-    Param("Uc", None, "pu/s", "maximum valve closing rate (< 0)"),
+    Param("UO", None, "pu/s", "maximum valve opening rate"),
+    Param("UC", None, "pu/s", "maximum valve closing rate (< 0)"),
     Param("PMAX", None, "pu", "maximum valve opening (machine base)"),
     Param("PMIN", 0.0, "pu", "minimum valve opening (machine base)"),
     Param("T4", 0.0, "s", "inlet piping / steam bowl time constant", "nonnegative"),
@@ -89,7 +89,8 @@ def init(p, pm0, where=None, unsupported=UNSUPPORTED):
 
 
 def _lag_chain(p, x):
-    x4 = np.where(p["T4"] > 0, x[2], x[1])
+    gv = np.clip(x[1], p["PMIN"], p["PMAX"])
+    x4 = np.where(p["T4"] > 0, x[2], gv)
     x5 = np.where(p["T5"] > 0, x[3], x4)
     x6 = np.where(p["T6"] > 0, x[4], x5)
     x7 = np.where(p["T7"] > 0, x[5], x6)
@@ -112,8 +113,8 @@ def derivatives(p, x, omega, dx):
     kw = p["K"] * omega
     y = np.where(t1 > 0, kw * t2 / _tc(t1) + x[0], kw)
     dx[0] = np.where(t1 > 0, (kw * (1.0 - t2 / _tc(t1)) - x[0]) / _tc(t1), 0.0)
-    gv = x[1]
-    rate = np.clip((p["P0"] - y - gv) / p["T3"], p["Uc"], p["Uo"])
+    gv = np.clip(x[1], p["PMIN"], p["PMAX"])
+    rate = np.clip((p["P0"] - y - gv) / p["T3"], p["UC"], p["UO"])
     dx[1] = np.where(((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0)), 0.0, rate)
     x4, x5, x6, _ = _lag_chain(p, x)
     dx[2] = np.where(p["T4"] > 0, (gv - x[2]) / _tc(p["T4"]), 0.0)

@@ -1,0 +1,232 @@
+"""ACMTBLU1: WECC single-phase air-conditioner motor ("ld1pac", motor D of CMLD).
+
+A static performance model of an aggregate of compressor motors, split into a part A
+(fraction ``1 - Frst``, never restarts) and a part B (fraction ``Frst``, restarts).
+Per unit on the motor MVA base ``MVA = P_motor / CompLF``, with the initial consumption
+``P = CompLF``, ``Q = P tan(acos CompPF)`` at the initial voltage V0. A *running* unit
+draws (``df`` = measured frequency - 1)::
+
+    V >= Vbrk:          P = (P0 + Kp1 (V - Vbrk)^Np1) (1 + CmpKpf df),  Q = (Q0 + Kq1 (V - Vbrk)^Nq1) (1 + CmpKqf df)
+    Vstall <= V < Vbrk: P = (P0 + Kp2 (Vbrk - V)^Np2) (1 + CmpKpf df),  Q = (Q0 + Kq2 (Vbrk - V)^Nq2) (1 + CmpKqf df)
+
+with P0, Q0 chosen so that the curve passes through the initial point; a *stalled* unit
+is the impedance ``Rstall + j Xstall``. Below Vstall the running curves are not defined
+(P grows without bound as V -> 0), so a running unit is represented by its stall
+impedance there as well (GridPACK does the same below its ``Vstallbrk``).
+
+Protection and logic, per the WECC composite load model specification:
+
+* stall: a running part whose terminal voltage stays below Vstall for Tstall stalls;
+* restart: a stalled part B whose voltage stays above Vrst for Trst runs again;
+* thermal relay: ``d theta/dt = (I^2 Rstall - theta) / Tth`` per part; between Th1t and
+  Th2t a linear fraction of the part is tripped (the tripped fraction only grows);
+* contactor: with the measured voltage ``vm`` (lag Tv) below Vc1off a linear fraction
+  (all below Vc2off) drops out; above Vc2on a linear fraction of what dropped out
+  reconnects, all of it above Vc1on;
+* undervoltage relay: ``vm`` below Uvtr1 for Ttr1 (or Uvtr2 for Ttr2) trips ``Fuvr``.
+
+Thermal input -- a deliberate choice: ``I`` is the unit's *actual* current at the
+present terminal voltage, ``|S(V)| / V`` with the same branch (running curve or stall
+impedance) used for the network injection. It is bounded (it tends to 0 with V through
+the stall impedance), so a bolted fault at the motor bus does not heat the motor.
+GridPACK's ``acmotor.cpp`` divides the previous step's power by the present voltage
+(``(P - jQ)/V`` with V ~ 1e-11) and trips part A thermally during such a fault; it also
+assigns part B's running current to part A's variable, so a running part B never heats.
+Neither defect is reproduced here. Nq1/Nq2 are read from their own dyr fields (GridPACK's
+parser takes them from Kq1/Kq2).
+Reference: WECC MVWG, "WECC Composite Load Model Specification" (2015), motor D.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exarl.grid.errors import CaseError
+from exarl.grid.models.base import Param
+
+NAME = "ACMTBLU1"
+FAMILY = "load"
+STATES = ("vm", "fm", "thA", "thB")
+#: discrete (event-driven) per-device, per-scenario variables, all float arrays (n, B)
+DISCRETE = ("runA", "runB", "tstA", "tstB", "trst", "fthA", "fthB", "kcon", "kmin", "kuv", "tuv1", "tuv2")
+
+PARAMS = (
+    Param("Tstall", 0.033, "s", "stall delay", "nonnegative"),
+    Param("Trestart", 0.4, "s", "restart delay", "nonnegative"),
+    Param("Tv", 0.02, "s", "voltage measurement lag (contactor, UV relay)", "positive"),
+    Param("Tf", 0.05, "s", "frequency measurement lag", "positive"),
+    Param("CompLF", 1.0, "pu", "compressor load factor (0 means 1)", "nonnegative"),
+    Param("CompPF", 0.97, "pu", "compressor power factor", "positive"),
+    Param("Vstall", 0.6, "pu", "stall voltage", "positive"),
+    Param("Rstall", 0.124, "pu", "stalled resistance (motor base)", "positive"),
+    Param("Xstall", 0.114, "pu", "stalled reactance (motor base)", "nonnegative"),
+    Param("LFadj", 0.0, "pu", "load-factor adjustment of Vstall and Vbrk"),
+    Param("Kp1", 0.0, "pu", "P coefficient above Vbrk"),
+    Param("Np1", 1.0, "-", "P exponent above Vbrk"),
+    Param("Kq1", 6.0, "pu", "Q coefficient above Vbrk"),
+    Param("Nq1", 2.0, "-", "Q exponent above Vbrk"),
+    Param("Kp2", 12.0, "pu", "P coefficient below Vbrk"),
+    Param("Np2", 3.2, "-", "P exponent below Vbrk"),
+    Param("Kq2", 11.0, "pu", "Q coefficient below Vbrk"),
+    Param("Nq2", 2.5, "-", "Q exponent below Vbrk"),
+    Param("Vbrk", 0.86, "pu", "break-down voltage of the running curves", "positive"),
+    Param("Frst", 0.2, "pu", "fraction that can restart (part B)", "fraction"),
+    Param("Vrst", 0.95, "pu", "restart voltage", "positive"),
+    Param("CmpKpf", 1.0, "pu/pu", "frequency sensitivity of running P"),
+    Param("CmpKqf", -3.3, "pu/pu", "frequency sensitivity of running Q"),
+    Param("Vc1off", 0.5, "pu", "contactor: voltage where dropping out begins", "nonnegative"),
+    Param("Vc2off", 0.4, "pu", "contactor: voltage where all has dropped out", "nonnegative"),
+    Param("Vc1on", 0.6, "pu", "contactor: voltage where all has reconnected", "nonnegative"),
+    Param("Vc2on", 0.5, "pu", "contactor: voltage where reconnecting begins", "nonnegative"),
+    Param("Tth", 10.0, "s", "thermal time constant", "positive"),
+    Param("Th1t", 0.7, "pu", "thermal trip start", "nonnegative"),
+    Param("Th2t", 1.9, "pu", "thermal trip complete", "nonnegative"),
+    Param("Fuvr", 0.0, "pu", "fraction with undervoltage relay", "fraction"),
+    Param("UVtr1", 0.6, "pu", "UV relay first pick-up voltage", "nonnegative"),
+    Param("Ttr1", 0.02, "s", "UV relay first delay", "nonnegative"),
+    Param("UVtr2", 0.0, "pu", "UV relay second pick-up voltage", "nonnegative"),
+    Param("Ttr2", 9999.0, "s", "UV relay second delay", "nonnegative"),
+)
+
+
+def _running_curve(p, v):
+    """Voltage terms of the running curves (P, Q) without P0/Q0, for v (n, B)."""
+    vb = p["Vbrk_a"]
+    hi = v >= vb
+    up = np.maximum(v - vb, 0.0)
+    dn = np.maximum(vb - v, 0.0)
+    dp = np.where(hi, p["Kp1"] * up ** p["Np1"], p["Kp2"] * dn ** p["Np2"])
+    dq = np.where(hi, p["Kq1"] * up ** p["Nq1"], p["Kq2"] * dn ** p["Nq2"])
+    return dp, dq
+
+
+def init(p, s0, v0, base_mva, where):
+    """Set the derived parameters from the motor's initial consumption.
+
+    Parameters
+    ----------
+    s0 : complex (n, 1), motor P + jQ at t = 0 (pu system base); only P is used, Q follows
+        from CompPF (the caller makes the static remainder absorb the difference).
+    v0 : float (n, 1), initial voltage magnitude (pu).
+    base_mva : float, system base (MVA).
+
+    Returns ``(x (4, n, 1), d)`` with ``d`` the discrete variables (n, 1).
+    """
+    problems = []
+    lf = np.where(p["CompLF"] > 0, p["CompLF"], 1.0)
+    p["CompLF"] = lf
+    p["Vstall_a"] = p["Vstall"] * (1.0 + p["LFadj"] * (lf - 1.0))
+    p["Vbrk_a"] = p["Vbrk"] * (1.0 + p["LFadj"] * (lf - 1.0))
+    pmw = s0.real * base_mva
+    p["MVA"] = pmw / lf
+    p["mscale"] = p["MVA"] / base_mva
+    pinit = lf
+    qinit = lf * np.tan(np.arccos(np.clip(p["CompPF"], 1e-6, 1.0)))
+    dp, dq = _running_curve(p, v0)
+    p["P0"] = pinit - dp
+    p["Q0"] = qinit - dq
+    p["Ystall"] = 1.0 / (p["Rstall"] + 1j * p["Xstall"])
+    for i in range(v0.shape[0]):
+        if pmw[i, 0] <= 0:
+            problems.append(f"{where[i]}: motor power {pmw[i, 0]:g} MW must be > 0")
+        if v0[i, 0] < p["Vstall_a"][i, 0]:
+            problems.append(f"{where[i]}: initial voltage {v0[i, 0]:.3f} below Vstall {p['Vstall_a'][i, 0]:.3f}")
+        if p["Vc2off"][i, 0] > p["Vc1off"][i, 0] or p["Vc2on"][i, 0] > p["Vc1on"][i, 0]:
+            problems.append(f"{where[i]}: need Vc2off <= Vc1off and Vc2on <= Vc1on")
+    if problems:
+        raise CaseError("; ".join(problems), record=NAME)
+    one = np.ones_like(v0)
+    zero = np.zeros_like(v0)
+    d = {k: (one if k in ("runA", "runB", "fthA", "fthB", "kcon", "kmin", "kuv") else zero).copy() for k in DISCRETE}
+    i0 = np.hypot(pinit, qinit) / v0
+    th0 = i0 ** 2 * p["Rstall"]
+    x = np.stack([v0, one, th0, th0])
+    return x, d
+
+
+def unit_admittance(p, run, v, fm):
+    """Equivalent admittance of one unit (motor base), (n, B) complex.
+
+    ``run`` is 1 for running, 0 for stalled; ``v`` the terminal voltage magnitude.
+    """
+    dp, dq = _running_curve(p, v)
+    df = fm - 1.0
+    pr = (p["P0"] + dp) * (1.0 + p["CmpKpf"] * df)
+    qr = (p["Q0"] + dq) * (1.0 + p["CmpKqf"] * df)
+    vs = np.maximum(v, 1e-6)
+    yrun = (pr - 1j * qr) / (vs * vs)
+    return np.where((run > 0.5) & (v >= p["Vstall_a"]), yrun, p["Ystall"])
+
+
+def part_admittances(p, d, v, fm):
+    """Unit admittances of parts A and B, each (n, B) complex, motor base."""
+    return unit_admittance(p, d["runA"], v, fm), unit_admittance(p, d["runB"], v, fm)
+
+
+def admittance(p, d, v, fm, fonline):
+    """Total equivalent admittance of the motor (pu system base), (n, B) complex.
+
+    ``fonline`` is the fraction of the motor not shed (n, B). The injection is ``-Y V``.
+    """
+    ya, yb = part_admittances(p, d, v, fm)
+    frst = p["Frst"]
+    mix = (1.0 - frst) * d["fthA"] * ya + frst * d["fthB"] * yb
+    return p["mscale"] * fonline * d["kuv"] * d["kcon"] * mix
+
+
+def derivatives(p, x, d, v, fbus, dx):
+    """Fill ``dx`` (4, n, B): voltage/frequency measurement lags and the thermal states."""
+    vm, fm, tha, thb = x
+    dx[0] = (v - vm) / p["Tv"]
+    dx[1] = (fbus - fm) / p["Tf"]
+    ya, yb = part_admittances(p, d, v, fm)
+    ia2 = np.abs(ya) ** 2 * v * v
+    ib2 = np.abs(yb) ** 2 * v * v
+    dx[2] = (ia2 * p["Rstall"] - tha) / p["Tth"]
+    dx[3] = (ib2 * p["Rstall"] - thb) / p["Tth"]
+
+
+def update_discrete(p, x, d, v, dt):
+    """Advance timers, stall/restart, thermal trip, contactor and UV relay by one step.
+
+    ``v`` is the terminal voltage magnitude at the end of the step (n, B); ``d`` is
+    updated in place.
+    """
+    vm = x[0]
+    # stall (each part separately; identical while both run)
+    for part in ("A", "B"):
+        run, tst = d["run" + part], d["tst" + part]
+        tst[...] = np.where((run > 0.5) & (v < p["Vstall_a"]), tst + dt, 0.0)
+        run[...] = np.where(tst > p["Tstall"], 0.0, run)
+    # restart of part B
+    rb = d["runB"]
+    can = (p["Frst"] > 0) & (rb < 0.5) & (v > p["Vrst"])
+    d["trst"][...] = np.where(can, d["trst"] + dt, 0.0)
+    restart = d["trst"] > p["Trestart"]
+    rb[...] = np.where(restart, 1.0, rb)
+    d["tstB"][...] = np.where(restart, 0.0, d["tstB"])
+    d["trst"][...] = np.where(restart, 0.0, d["trst"])
+    # thermal relay
+    th1, th2 = p["Th1t"], p["Th2t"]
+    active = (th1 > 0) & (th2 > th1)
+    span = np.where(active, th2 - th1, 1.0)
+    for part, th in (("A", x[2]), ("B", x[3])):
+        f = np.clip((th2 - th) / span, 0.0, 1.0)
+        fth = d["fth" + part]
+        fth[...] = np.where(active & (th > th1), np.minimum(fth, f), fth)
+    # contactor
+    c1off, c2off, c1on, c2on = p["Vc1off"], p["Vc2off"], p["Vc1on"], p["Vc2on"]
+    band_off = np.where(c1off > c2off, c1off - c2off, 1.0)
+    trip = np.where(c1off > c2off, np.clip((c1off - vm) / band_off, 0.0, 1.0), (vm < c2off) * 1.0)
+    kcon, kmin = d["kcon"], d["kmin"]
+    kcon[...] = np.minimum(kcon, 1.0 - trip)
+    kmin[...] = np.minimum(kmin, kcon)
+    band_on = np.where(c1on > c2on, c1on - c2on, 1.0)
+    rec = np.where(c1on > c2on, np.clip((vm - c2on) / band_on, 0.0, 1.0), (vm >= c1on) * 1.0)
+    kcon[...] = np.where(vm >= c2on, np.maximum(kcon, 1.0 - (1.0 - kmin) * (1.0 - rec)), kcon)
+    kmin[...] = np.where(kcon >= 1.0, 1.0, kmin)
+    # undervoltage relay
+    on = p["Fuvr"] > 0
+    for k, vt, tt in (("tuv1", p["UVtr1"], p["Ttr1"]), ("tuv2", p["UVtr2"], p["Ttr2"])):
+        d[k][...] = np.where(on & (vm < vt), d[k] + dt, 0.0)
+        d["kuv"][...] = np.where(on & (d[k] > tt), np.minimum(d["kuv"], 1.0 - p["Fuvr"]), d["kuv"])

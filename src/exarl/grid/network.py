@@ -1,0 +1,71 @@
+"""Network solution with Norton-equivalent sources, reduced to a few *port* buses.
+
+Generators are Norton sources (admittance in Y, current ``y E''`` injected), static
+loads constant admittances in Y. Every bus with an injection (generators, motors,
+controlled loads) is an *injection port*; buses whose voltage we need (observed,
+recorded) are *output ports*. For a topology (pre-fault, or a bolted fault at bus k)
+the solution ``V = Y^{-1} I`` restricted to the ports is a small dense matrix
+``Z[ports, injections]``: one matrix-vector product per network solution and
+scenario, whatever the size of the grid.
+
+A fault is a shunt ``y_f`` at bus k, a rank-1 change of Y; its Z follows from the
+pre-fault factorisation by Sherman-Morrison::
+
+    Z_k = Z - z_col(k) z_row(k) y_f / (1 + y_f Z_kk)
+
+so a batch with several fault buses costs one pre-fault LU and two solves per distinct
+fault bus. GridPACK models a bolted fault as ``y_f = -j 1e9`` pu; we use the same.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["PortNetwork", "BOLTED_FAULT"]
+
+#: Shunt admittance of a bolted three-phase fault (pu), as in GridPACK.
+BOLTED_FAULT = -1e9j
+
+
+class PortNetwork:
+    """Port-reduced impedance matrices of a network, one per topology.
+
+    Parameters
+    ----------
+    y : (n_bus, n_bus) complex
+        Full admittance matrix (network + generator Norton admittances + static loads).
+    ports : (n_port,) int
+        Bus indices whose voltages are computed.
+    inj : (n_inj,) int
+        Bus indices with current injections (each must also be a port).
+    """
+
+    def __init__(self, y: np.ndarray, ports: np.ndarray, inj: np.ndarray):
+        self.y = np.asarray(y, complex)
+        self.ports = np.asarray(ports, int)
+        self.inj = np.asarray(inj, int)
+        self._lu = sla.lu_factor(self.y)
+        n = self.y.shape[0]
+        e = np.zeros((n, len(self.inj)), complex)
+        e[self.inj, np.arange(len(self.inj))] = 1.0
+        self._zcols = sla.lu_solve(self._lu, e)  # Y^{-1}[:, inj]  (n, n_inj)
+        self._cache: dict[int, np.ndarray] = {-1: np.ascontiguousarray(self._zcols[self.ports])}
+
+    def z(self, fault_bus: int = -1, y_fault: complex = BOLTED_FAULT) -> np.ndarray:
+        """``Z[ports, inj]`` (n_port, n_inj) complex for no fault (-1) or a fault at a bus index."""
+        key = int(fault_bus)
+        if key not in self._cache:
+            n = self.y.shape[0]
+            ek = np.zeros(n, complex)
+            ek[key] = 1.0
+            zcol = sla.lu_solve(self._lu, ek)            # Y^{-1} e_k
+            zrow = sla.lu_solve(self._lu, ek, trans=1)   # e_k^T Y^{-1}  (Y^T solve)
+            zkk = zcol[key]
+            z = self._zcols - np.outer(zcol, zrow[self.inj]) * (y_fault / (1.0 + y_fault * zkk))
+            self._cache[key] = np.ascontiguousarray(z[self.ports])
+        return self._cache[key]
+
+    def solve_full(self, current: np.ndarray) -> np.ndarray:
+        """All bus voltages for injections ``current`` (n_inj, B), pre-fault topology."""
+        return self._zcols @ current

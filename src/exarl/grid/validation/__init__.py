@@ -1,0 +1,1 @@
+"""Validation helpers: reference runs of established simulators (ANDES)."""

@@ -1,0 +1,134 @@
+"""The `exarl` command end to end, in subprocesses, as a user runs it."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import exarl
+
+EXARL = [sys.executable, "-m", "exarl.cli"]
+
+
+def run(args, env, **kw):
+    return subprocess.run(EXARL + args, capture_output=True, text=True, env=env, timeout=300, **kw)
+
+
+def test_train_evaluate_plot_on_pendulum(tmp_path, cli_env):
+    out = tmp_path / "run"
+    res = run(["train", "--iterations", "4", "--seed", "1", "--out", str(out),
+               "--set", "env.max_episode_steps=60", "--set", "train.eval_every=2"], cli_env)
+    assert res.returncode == 0, res.stderr
+    assert str(out) in res.stderr
+    for name in ["config.toml", "metrics.csv", "policy.npz", "learning_curve.png"]:
+        assert (out / name).is_file(), name
+    assert list((out / "checkpoints").glob("ckpt_*.npz"))
+    header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
+    for col in ["iteration", "env_steps", "wall_time_s", "return_mean", "return_max", "eval_return"]:
+        assert col in header
+    ev = run(["evaluate", str(out), "--episodes", "3", "--json"], cli_env)
+    assert ev.returncode == 0, ev.stderr
+    result = json.loads(ev.stdout)
+    assert result["episodes"] == 3 and len(result["returns"]) == 3
+    assert result["mean"] == pytest.approx(np.mean(result["returns"]))
+    table = run(["evaluate", str(out / "policy.npz"), "--episodes", "2"], cli_env)
+    assert table.returncode == 0 and "mean" in table.stdout
+    png = tmp_path / "both.png"
+    pl = run(["plot", str(out), str(out), "--out", str(png)], cli_env)
+    assert pl.returncode == 0 and png.stat().st_size > 1000
+
+
+def test_cartpole_discrete_trains(tmp_path, cli_env):
+    out = tmp_path / "cp"
+    res = run(["train", "configs/cartpole.toml", "--out", str(out), "--seed", "0", "--quiet"], cli_env,
+              cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert res.returncode == 0, res.stderr
+    mean = json.loads(run(["evaluate", str(out), "--episodes", "5", "--json"], cli_env).stdout)["mean"]
+    assert mean >= 475  # CartPole-v1 is solved at 475
+
+
+def test_ctrl_c_checkpoints_and_resume_finishes_like_uninterrupted(tmp_path, cli_env):
+    args = ["--set", "env.max_episode_steps=100", "--set", "train.checkpoint_every=1000", "--seed", "2", "--quiet"]
+    full = tmp_path / "full"
+    assert run(["train", "--iterations", "40", "--out", str(full)] + args, cli_env).returncode == 0
+    part = tmp_path / "part"
+    proc = subprocess.Popen(EXARL + ["train", "--iterations", "40", "--out", str(part)] + args, env=cli_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len((part / "metrics.csv").read_text().splitlines()
+                                         if (part / "metrics.csv").exists() else []) < 4:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    done = len((part / "metrics.csv").read_text().splitlines()) - 1
+    assert 0 < done < 40
+    res = run(["train", "--resume", str(part), "--quiet"], cli_env)
+    assert res.returncode == 0, res.stderr
+    np.testing.assert_array_equal(exarl.load_policy(part).theta, exarl.load_policy(full).theta)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["train", "--env", "Pendulum-v9"], "unknown environment id 'Pendulum-v9'"),
+    (["train", "--set", "agent.stepsize=0.1"], "did you mean 'step_size'"),
+    (["train", "--set", "agent.noise=abc"], "agent.noise = 'abc': expected float"),
+    (["train", "--set", "agent.top_directions=9"], "top_directions = 9"),
+    (["train", "--set", "agent.noise=0"], "agent.noise = 0.0 must be > 0"),
+    (["train", "--set", "noise"], "expected key=value"),
+    (["train", "no/such/config.toml"], "config file not found"),
+    (["train", "--env", "tests.helpers:DictObsEnv"], "is not a flat Box"),
+    (["train", "--env", "tests.helpers:NoSuchEnv"], "has no attribute 'NoSuchEnv'"),
+    (["train", "--env", "nosuchmodule:Env"], "cannot import module 'nosuchmodule'"),
+    (["train", "--resume", "no/such/run"], "run directory not found"),
+    (["evaluate", "no/such/run"], "policy file not found"),
+])
+def test_bad_input_is_one_clear_line_and_exit_2(tmp_path, cli_env, args, needle):
+    res = run(args + (["--iterations", "1", "--out", str(tmp_path / "r")] if args[0] == "train" and
+                      "--resume" not in args else []), cli_env)
+    assert res.returncode == 2, res.stderr
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_bad_config_file_names_the_file_and_key(tmp_path, cli_env):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[agent]\nnoise = 0.1\nn_direction = 4\n')
+    res = run(["train", str(cfg)], cli_env)
+    assert res.returncode == 2 and str(cfg) in res.stderr and "did you mean 'n_directions'" in res.stderr
+    cfg.write_text('[agent\nnoise = 0.1\n')
+    res = run(["train", str(cfg)], cli_env)
+    assert res.returncode == 2 and "invalid TOML" in res.stderr and "line 1" in res.stderr
+
+
+def test_corrupt_policy_file_is_reported(tmp_path, cli_env):
+    bad = tmp_path / "policy.npz"
+    bad.write_bytes(b"not a zip")
+    res = run(["evaluate", str(bad)], cli_env)
+    assert res.returncode == 2 and "not a readable exarl policy file" in res.stderr
+
+
+def test_resume_without_checkpoint_is_reported(tmp_path, cli_env):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "config.toml").write_text("")
+    res = run(["train", "--resume", str(tmp_path / "r")], cli_env)
+    assert res.returncode == 2 and "no checkpoint" in res.stderr
+
+
+def test_existing_run_is_not_overwritten(tmp_path, cli_env):
+    out = tmp_path / "r"
+    assert run(["train", "--iterations", "1", "--out", str(out), "--set", "env.max_episode_steps=10"],
+               cli_env).returncode == 0
+    res = run(["train", "--iterations", "1", "--out", str(out)], cli_env)
+    assert res.returncode == 2 and "--resume" in res.stderr
+
+
+def test_envs_lists_exarl_and_gymnasium_envs(cli_env):
+    res = run(["envs"], cli_env)
+    assert res.returncode == 0 and "exarl/Latency-v0" in res.stdout and "LunarLanderContinuous-v3" in res.stdout
