@@ -142,3 +142,32 @@ def test_power_flow_matches_andes(reference):
     dv = np.abs(np.abs(res.v[idx]) - ss.Bus.v.v)
     da = np.degrees(np.abs(np.angle(res.v[idx]) - ss.Bus.a.v))
     assert dv.max() < 1e-4 and da.max() < 0.01
+
+
+@pytest.mark.slow
+def test_andes_reference_run_and_cache(reference, tmp_path):
+    pytest.importorskip("andes")
+    from exarl.grid.validation.andes_reference import run_andes
+
+    kw = dict(fault_bus=4, fault_start=0.5, duration=0.08, t_end=1.2, dt=0.01, cache=tmp_path)
+    out = run_andes(RLGC_RAW, RLGC_DYR_NOMOTOR, **kw)
+    t, bus, V = out["t"], out["bus"], out["V"]
+    n_t = len(t)
+    assert V.shape == (n_t, 43) and out["angle"].shape == (n_t, 43)
+    assert out["gen_bus"].tolist() == list(range(30, 40))
+    assert out["delta"].shape == out["omega"].shape == (n_t, 10)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(1.2)
+    # pre-fault: flat at our power flow
+    case = load_psse(RLGC_RAW, RLGC_DYR_NOMOTOR)
+    ours = np.abs(solve_power_flow(case).v[[case.bus_index(b) for b in bus]])
+    np.testing.assert_allclose(V[t < 0.5], np.broadcast_to(ours, V[t < 0.5].shape), atol=1e-5)
+    k4 = bus.tolist().index(4)
+    during = (t > 0.5 + 1e-3) & (t < 0.58 - 1e-3)
+    assert during.any() and V[during, k4].max() < 0.05
+    assert V[t > 1.0, k4].min() > 0.8  # recovered after clearing
+    assert np.all(np.abs(out["omega"] - 1.0) < 0.02)
+    # second call comes from the cache: same arrays
+    again = run_andes(RLGC_RAW, RLGC_DYR_NOMOTOR, **kw)
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    for k in out:
+        np.testing.assert_array_equal(again[k], out[k])

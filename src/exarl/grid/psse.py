@@ -631,10 +631,10 @@ def read_raw(path: str | os.PathLike) -> RawData:
     return raw
 
 
-def _section_records(lines: _Lines, section: str):
-    """Yield (lineno, tokens) for the first line of each record until the section ends.
+def _section_records(lines: _Lines):
+    """Yield (lineno, tokens) of each record's first line until the section's ``0``.
 
-    Returns True via StopIteration value when the file ended ('Q' or EOF).
+    The generator's return value is True when the file ended instead ('Q' or EOF).
     """
     while True:
         nxt = lines.next()
@@ -644,9 +644,8 @@ def _section_records(lines: _Lines, section: str):
         stripped = text.strip()
         if not stripped:
             continue
-        if stripped.upper().startswith("Q") and stripped[:1].upper() == "Q" and (
-                len(stripped) == 1 or not stripped[1].isalnum()):
-            return True
+        if stripped[0] in "qQ" and (len(stripped) == 1 or not stripped[1].isalnum()):
+            return True  # 'Q' ends the data
         toks, _ = _split_line(text, empty_fields=True)
         if toks and toks[0] is not None and toks[0].strip() == "0":
             return False
@@ -654,7 +653,7 @@ def _section_records(lines: _Lines, section: str):
 
 
 def _read_section(lines: _Lines, section: str, raw: RawData) -> bool:
-    gen = _section_records(lines, section)
+    gen = _section_records(lines)
     name = lines.name
     while True:
         try:
