@@ -33,6 +33,10 @@ EXARL_ENVS: dict[str, ExarlEnv] = {
         "exarl.envs.latency:LatencyEnv",
         "synthetic env with a set cost per step and fixed or random episode lengths (scaling tests)",
     ),
+    "exarl/IEEE39LoadShedding-v0": ExarlEnv(
+        "exarl.envs.grid_shedding:LoadSheddingEnv",
+        "IEEE 39-bus FIDVR emergency load shedding at 504/507/518 (batched transient simulation)",
+    ),
 }
 
 
