@@ -25,7 +25,7 @@ import numpy as np
 import exarl
 
 RESULTS = Path(__file__).parent / "results"
-BUDGETS = {"Pendulum-v1": 500_000, "LunarLanderContinuous-v3": 1_000_000}
+BUDGETS = {"Pendulum-v1": 500_000, "LunarLanderContinuous-v3": 500_000}
 """Training env steps per run (the same for both implementations)."""
 TABLE2 = {"n_directions": 4, "top_directions": 1, "step_size": 0.018, "noise": 0.1, "decay": 1.0}
 EVAL_EPISODES = 10

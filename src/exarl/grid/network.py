@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["PortNetwork", "BOLTED_FAULT"]
+__all__ = ["PortNetwork", "BOLTED_FAULT", "small_solve"]
 
 #: Shunt admittance of a bolted three-phase fault (pu), as in GridPACK.
 BOLTED_FAULT = -1e9j
@@ -69,3 +69,30 @@ class PortNetwork:
     def solve_full(self, current: np.ndarray) -> np.ndarray:
         """All bus voltages for injections ``current`` (n_inj, B), pre-fault topology."""
         return self._zcols @ current
+
+
+def small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``a[:, :, s] x[:, s] = b[:, s]`` for every scenario ``s`` at once.
+
+    ``a`` (n, n, B), ``b`` (n, B); Gaussian elimination without pivoting, vectorised over
+    the scenarios (for the few nonlinear buses, n <= ~5, this beats a batched LAPACK
+    call). The matrices here are ``I + Z_nn diag(Y)``: identity plus a small coupling,
+    diagonally dominant, so pivoting is not needed. ``a`` is overwritten.
+
+    >>> a = np.array([[2.0, 1.0], [1.0, 3.0]])[:, :, None] * np.ones(2)
+    >>> small_solve(a.astype(complex), np.array([[3.0, 3.0], [5.0, 5.0]], complex)).real.round(12)
+    array([[0.8, 0.8],
+           [1.4, 1.4]])
+    """
+    n = a.shape[0]
+    x = b.copy()
+    for k in range(n - 1):
+        piv = a[k, k]
+        f = a[k + 1:, k] / piv
+        a[k + 1:, k + 1:] -= f[:, None, :] * a[k, k + 1:][None, :, :]
+        x[k + 1:] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        if k < n - 1:
+            x[k] -= np.sum(a[k, k + 1:] * x[k + 1:], axis=0)
+        x[k] /= a[k, k]
+    return x

@@ -33,7 +33,7 @@ from exarl.grid.case import Case
 from exarl.grid.errors import CaseError
 from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, LOADS
 from exarl.grid.models.base import build_params
-from exarl.grid.network import BOLTED_FAULT, PortNetwork
+from exarl.grid.network import PortNetwork, small_solve
 from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.psse import MODEL_KIND
 from exarl.grid.scenario import Scenario
@@ -56,7 +56,13 @@ class _Block:
     n: int
 
     def view(self, x: np.ndarray) -> np.ndarray:
-        return x[self.off:self.off + self.ns * self.n].reshape(self.ns, self.n, x.shape[1])
+        """The block's rows of ``x`` (n_vars, B) as a (n_states, n, B) view (memoised)."""
+        cache = self.__dict__.setdefault("_views", {})
+        v = cache.get(id(x))
+        if v is None or v.base is not x and v.base is not x.base:
+            v = x[self.off:self.off + self.ns * self.n].reshape(self.ns, self.n, x.shape[1])
+            cache[id(x)] = v
+        return v
 
 
 class Simulator:
@@ -88,7 +94,7 @@ class Simulator:
                  controlled: Sequence[int] = (504, 507, 518),
                  record: bool | Sequence[int] | str = False,
                  overrides: Mapping[str, Mapping[str, float]] | None = None,
-                 nl_iters: int = 4, pf=None):
+                 nl_iters: int = 2, pf=None):
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.case, self.B, self.dt, self.nl_iters = case, int(batch), float(dt), int(nl_iters)
@@ -260,6 +266,8 @@ class Simulator:
         self._cm = np.zeros((len(nl_bus), self.n_motor))
         self._cm[[nlpos[b] for b in self.motor_bus], np.arange(self.n_motor)] = 1.0
         self._ctrl_nl = np.array([nlpos[b] for b in self.controlled], int)
+        self._nl_inj = np.array([inj.index(b) for b in nl_bus], int)
+        self._eye_nl = np.eye(len(nl_bus))[:, :, None]
         self._ys_ctrl = ybus_load[self.controlled][:, None]    # static admittance at controlled buses
         ctrl_index = {b: i for i, b in enumerate(self.controlled)}
         self._motor_ctrl = np.array([ctrl_index.get(b, -1) for b in self.motor_bus], int)
@@ -267,6 +275,8 @@ class Simulator:
         np.add.at(y, (self.gen_bus, self.gen_bus), self._ygen[:, 0])
         self.net = PortNetwork(y, self.port_bus, self.inj_bus)
         self._topo_keys = [-1]
+        self._work = [{} for _ in self._blocks_gen]
+        self._cm_identity = self._cm.shape[0] == self._cm.shape[1] and np.array_equal(self._cm, np.eye(self._cm.shape[0]))
         self.reset([Scenario()] * self.B)
 
     # ------------------------------------------------------------------------------------
@@ -297,7 +307,11 @@ class Simulator:
         self._k_on, self._k_off = np.array(k_on), np.array(k_off)
         self._topo = None
         self.k = 0
+        for b in self._blocks_gen + self._blocks_exc + self._blocks_gov + self._blocks_mot:
+            b.__dict__.pop("_views", None)
         self.x = np.ascontiguousarray(np.repeat(self.x0, self.B, axis=1))
+        self._efd_b = np.repeat(self._efd0, self.B, axis=1)
+        self._pm_b = np.repeat(self._pm0, self.B, axis=1)
         self._buf = {n: np.zeros_like(self.x) for n in ("xp", "f0", "f1", "prev")}
         self.motor_d = [{k: np.repeat(v, self.B, axis=1) for k, v in d.items()} for d in self._motor_d0]
         self.online = np.ones((len(self.controlled), self.B))
@@ -305,7 +319,9 @@ class Simulator:
         self.diverged_at = np.full(self.B, np.nan)
         self._set_topology(0)
         self._vnl = None
+        iters, self.nl_iters = self.nl_iters, max(self.nl_iters, 8)
         self.v = self._solve(self.x)
+        self.nl_iters = iters
         self._theta0 = np.angle(self.v[self._mport]) if self.n_motor else None
         self._switched = False
         self.init_mismatch = float(np.max(np.abs(self.v - self.pf.v[self.port_bus][:, None])))
@@ -373,41 +389,35 @@ class Simulator:
     # ------------------------------------------------------------------------------------
 
     def _set_topology(self, k: int) -> None:
+        """Select each scenario's network for the step starting at step index ``k``."""
         faulted = (self._k_on <= k) & (k < self._k_off)
         topo = np.where(faulted, self._fault_code, 0)
         if self._topo is not None and np.array_equal(topo, self._topo):
             self._switched = False
             return
         self._switched = self._topo is not None
-        changed = np.ones(self.B, bool) if self._topo is None else topo != self._topo
-        self._changed = changed
+        self._changed = np.ones(self.B, bool) if self._topo is None else topo != self._topo
         self._topo = topo
         u = np.unique(topo)
         if len(u) == 1:
-            z = self._zlist[u[0]]
-            self._z, self._zb = z, None
+            self._z, self._zb = self._zlist[u[0]], None
+            z = self._z
+            self._znn = z[np.ix_(self._nlport, self._nl_inj)]
+            self._zpn = z[:, self._nl_inj]
+            self._znn_t = self._znn[:, :, None]
         else:
             self._z, self._zb = None, np.stack(self._zlist)[topo]
-        zsel = self._z if self._z is not None else self._zb
-        nli = self._nlport_inj = np.arange(len(self.gen_bus), 0)  # placeholder, set below
-        del nli
-        ninj = len(self.inj_bus)
-        nl_inj = np.array([list(self.inj_bus).index(self.port_bus[p]) for p in self._nlport], int) if len(self._nlport) else np.zeros(0, int)
-        self._nl_inj = nl_inj
-        if self._z is not None:
-            self._znn = zsel[np.ix_(self._nlport, nl_inj)]
-            self._zpn = zsel[:, nl_inj]
-            self._znn_d = np.diag(self._znn)[:, None]
-        else:
-            self._znn = zsel[:, self._nlport][:, :, nl_inj]
-            self._zpn = zsel[:, :, nl_inj]
-            self._znn_d = np.diagonal(self._znn, axis1=1, axis2=2).T
-        _ = ninj
+            z = self._zb
+            self._znn = z[:, self._nlport][:, :, self._nl_inj]
+            self._zpn = z[:, :, self._nl_inj]
+            self._znn_t = np.ascontiguousarray(self._znn.transpose(1, 2, 0))
 
-    def _zmul(self, z2, z3, i):
-        if z2 is not None:
-            return z2 @ i
-        return np.einsum("bpi,ib->pb", z3, i)
+    @staticmethod
+    def _bmul(z, i):
+        """``z @ i`` per scenario: z (p, q) shared or (B, p, q); i (q, B) -> (p, B)."""
+        if z.ndim == 2:
+            return z @ i
+        return np.matmul(z, i.T[:, :, None])[:, :, 0].T
 
     def _motor_fonline(self):
         ext = np.vstack([self.online, np.ones((1, self.B))])
@@ -418,8 +428,7 @@ class Simulator:
         out = np.empty((self.n_motor, self.B), complex)
         fon = self._motor_fonline()
         for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices):
-            xv = b.view(x)
-            out[sl] = b.model.admittance(b.p, d, vmag_m[sl], xv[1], fon[sl])
+            out[sl] = b.model.admittance(b.p, d, vmag_m[sl], b.view(x)[1], fon[sl])
         return out
 
     def _motor_power(self):
@@ -431,47 +440,49 @@ class Simulator:
         """(n_nl, B) admittance of motors + shed correction at the nonlinear buses."""
         vmag = np.abs(vn)
         y = np.zeros(vn.shape, complex)
-        if self.n_motor:
-            vm_m = (self._cm.T @ vmag)
-            y = self._cm @ self._motor_admittance(x, vm_m) + 0j
+        if self.n_motor and self._cm_identity:
+            y = self._motor_admittance(x, vmag)
+        elif self.n_motor:
+            y = self._cm @ self._motor_admittance(x, self._cm.T @ vmag) + 0j
         if len(self.controlled):
             y[self._ctrl_nl] -= (1.0 - self.online) * self._ys_ctrl
         return y
 
     def _solve(self, x):
-        """Port voltages (n_port, B) complex for state ``x`` in the current topology."""
+        """Port voltages (n_port, B) complex for state ``x`` in the current topology.
+
+        Generators are linear Norton sources. Motors and shed static loads are
+        voltage-dependent admittances ``Y(|V|)`` at the nonlinear buses: each of the
+        ``nl_iters`` passes evaluates Y at the latest voltages and solves the small
+        per-scenario system ``(I + Z_nn diag(Y)) V_n = V_lin`` exactly.
+        """
         ig = np.empty((len(self.gen_bus), self.B), complex)
-        for b in self._blocks_gen:
-            ig[b.dev] = self._ygen[b.dev] * b.model.source(b.p, b.view(x))
+        for b, w in zip(self._blocks_gen, self._work):
+            w.clear()
+            ig[b.dev] = self._ygen[b.dev] * b.model.source(b.p, b.view(x), w)
         iinj = self._cg @ ig
-        if self._z is not None:
-            v = self._z @ iinj
-        else:
-            v = np.einsum("bpi,ib->pb", self._zb, iinj)
+        z = self._z if self._z is not None else self._zb
+        v = self._bmul(z, iinj)
         if len(self._nlport) == 0:
             return v
         vlin = v[self._nlport]
-        vn = vlin.copy() if self._vnl is None else np.where(self._changed_any(), vlin, self._vnl)
+        vn = vlin if self._vnl is None else self._vnl
+        eye = self._eye_nl
+        znn = self._znn_t
         for _ in range(self.nl_iters):
             y = self._nl_admittance(x, vn)
-            inl = -y * vn
-            r = vlin + self._zmul(self._znn if self._z is not None else None, self._znn, inl) - vn
-            vn = vn + r / (1.0 + self._znn_d * y)
-        y = self._nl_admittance(x, vn)
+            a = eye + znn * y[None, :, :]
+            vn = small_solve(a, vlin)
         inl = -y * vn
         self._vnl = vn
-        self._nl_residual = np.abs(vlin + self._zmul(self._znn if self._z is not None else None, self._znn, inl) - vn)
-        return v + self._zmul(self._zpn if self._z is not None else None, self._zpn, inl)
-
-    def _changed_any(self):
-        return False
+        return v + self._bmul(self._zpn, inl)
 
     def _rhs(self, x, v, fbus, dx):
         vg = v[self._gport]
         vt = np.abs(vg)
         n_gen = len(self.gen_bus)
-        efd = np.broadcast_to(self._efd0, (n_gen, self.B)).copy()
-        pm = np.broadcast_to(self._pm0, (n_gen, self.B)).copy()
+        efd = self._efd_b
+        pm = self._pm_b
         omega = np.empty((n_gen, self.B))
         for b in self._blocks_gen:
             omega[b.dev] = b.view(x)[1]
@@ -479,10 +490,10 @@ class Simulator:
             efd[b.dev] = b.model.efd(b.p, b.view(x))
             b.model.derivatives(b.p, b.view(x), vt[b.dev], b.view(dx))
         for b in self._blocks_gov:
-            pm[b.dev] = b.model.pm(b.p, b.view(x))
+            pm[b.dev] = b.model.pm(b.p, b.view(x), omega[b.dev])
             b.model.derivatives(b.p, b.view(x), omega[b.dev], b.view(dx))
-        for b in self._blocks_gen:
-            b.model.derivatives(b.p, b.view(x), vg[b.dev], efd[b.dev], pm[b.dev], b.view(dx))
+        for b, w in zip(self._blocks_gen, self._work):
+            b.model.derivatives(b.p, b.view(x), vg[b.dev], efd[b.dev], pm[b.dev], b.view(dx), w)
         if self.n_motor:
             vm = np.abs(v[self._mport])
             for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices):

@@ -89,15 +89,42 @@ PARAMS = (
 )
 
 
+def _power(base, expo, flag, mask):
+    """``base ** expo`` where ``mask`` (0 elsewhere); cheap paths for exponents 1 and 2."""
+    if flag == 1:
+        return np.where(mask, base, 0.0)
+    if flag == 2:
+        return np.where(mask, base * base, 0.0)
+    out = np.zeros(base.shape)
+    np.power(base, expo, out=out, where=mask)
+    return out
+
+
 def _running_curve(p, v):
     """Voltage terms of the running curves (P, Q) without P0/Q0, for v (n, B)."""
     vb = p["Vbrk_a"]
     hi = v >= vb
+    lo = ~hi
     up = np.maximum(v - vb, 0.0)
     dn = np.maximum(vb - v, 0.0)
-    dp = np.where(hi, p["Kp1"] * up ** p["Np1"], p["Kp2"] * dn ** p["Np2"])
-    dq = np.where(hi, p["Kq1"] * up ** p["Nq1"], p["Kq2"] * dn ** p["Nq2"])
+    fl = p["_flags"]
+    dp = p["Kp2"] * _power(dn, p["Np2"], fl["Np2"], lo)
+    if fl["Kp1"]:
+        dp += p["Kp1"] * _power(up, p["Np1"], fl["Np1"], hi)
+    dq = p["Kq2"] * _power(dn, p["Nq2"], fl["Nq2"], lo)
+    if fl["Kq1"]:
+        dq += p["Kq1"] * _power(up, p["Nq1"], fl["Nq1"], hi)
     return dp, dq
+
+
+def _flags(p):
+    f = {}
+    for k in ("Np1", "Nq1", "Np2", "Nq2"):
+        e = p[k]
+        f[k] = 1 if np.all(e == 1) else (2 if np.all(e == 2) else 0)
+    f["Kp1"] = bool(np.any(p["Kp1"] != 0))
+    f["Kq1"] = bool(np.any(p["Kq1"] != 0))
+    return f
 
 
 def init(p, s0, v0, base_mva, where):
@@ -117,6 +144,12 @@ def init(p, s0, v0, base_mva, where):
     p["CompLF"] = lf
     p["Vstall_a"] = p["Vstall"] * (1.0 + p["LFadj"] * (lf - 1.0))
     p["Vbrk_a"] = p["Vbrk"] * (1.0 + p["LFadj"] * (lf - 1.0))
+    p["_flags"] = _flags(p)
+    p["_frst"] = bool(np.any(p["Frst"] > 0))
+    p["_thon"] = (p["Th1t"] > 0) & (p["Th2t"] > p["Th1t"])
+    p["_thermal"] = bool(np.any(p["_thon"]))
+    p["_thspan"] = np.where(p["_thon"], p["Th2t"] - p["Th1t"], 1.0)
+    p["_uv"] = bool(np.any(p["Fuvr"] > 0))
     pmw = s0.real * base_mva
     p["MVA"] = pmw / lf
     p["mscale"] = p["MVA"] / base_mva
@@ -144,23 +177,23 @@ def init(p, s0, v0, base_mva, where):
     return x, d
 
 
-def unit_admittance(p, run, v, fm):
-    """Equivalent admittance of one unit (motor base), (n, B) complex.
-
-    ``run`` is 1 for running, 0 for stalled; ``v`` the terminal voltage magnitude.
-    """
+def running_admittance(p, v, fm):
+    """Admittance of one *running* unit on its running curve (motor base), (n, B) complex."""
     dp, dq = _running_curve(p, v)
     df = fm - 1.0
     pr = (p["P0"] + dp) * (1.0 + p["CmpKpf"] * df)
     qr = (p["Q0"] + dq) * (1.0 + p["CmpKqf"] * df)
     vs = np.maximum(v, 1e-6)
-    yrun = (pr - 1j * qr) / (vs * vs)
-    return np.where((run > 0.5) & (v >= p["Vstall_a"]), yrun, p["Ystall"])
+    return (pr - 1j * qr) / (vs * vs)
 
 
 def part_admittances(p, d, v, fm):
     """Unit admittances of parts A and B, each (n, B) complex, motor base."""
-    return unit_admittance(p, d["runA"], v, fm), unit_admittance(p, d["runB"], v, fm)
+    yrun = running_admittance(p, v, fm)
+    ok = v >= p["Vstall_a"]
+    ya = np.where(ok & (d["runA"] > 0.5), yrun, p["Ystall"])
+    yb = np.where(ok & (d["runB"] > 0.5), yrun, p["Ystall"])
+    return ya, yb
 
 
 def admittance(p, d, v, fm, fonline):
@@ -168,10 +201,17 @@ def admittance(p, d, v, fm, fonline):
 
     ``fonline`` is the fraction of the motor not shed (n, B). The injection is ``-Y V``.
     """
-    ya, yb = part_admittances(p, d, v, fm)
+    yrun = running_admittance(p, v, fm)
+    ok = v >= p["Vstall_a"]
     frst = p["Frst"]
-    mix = (1.0 - frst) * d["fthA"] * ya + frst * d["fthB"] * yb
-    return p["mscale"] * fonline * d["kuv"] * d["kcon"] * mix
+    wa = (1.0 - frst) * d["fthA"]
+    wb = frst * d["fthB"]
+    ra = ok & (d["runA"] > 0.5)
+    rb = ok & (d["runB"] > 0.5)
+    w_run = wa * ra + wb * rb
+    w_stall = (wa + wb) - w_run
+    scale = p["mscale"] * fonline * d["kuv"] * d["kcon"]
+    return scale * (w_run * yrun + w_stall * p["Ystall"])
 
 
 def derivatives(p, x, d, v, fbus, dx):
@@ -190,43 +230,50 @@ def update_discrete(p, x, d, v, dt):
     """Advance timers, stall/restart, thermal trip, contactor and UV relay by one step.
 
     ``v`` is the terminal voltage magnitude at the end of the step (n, B); ``d`` is
-    updated in place.
+    updated in place. Each block is skipped when nothing can change (the common case).
     """
     vm = x[0]
+    low = v < p["Vstall_a"]
+    any_low = bool(low.any())
     # stall (each part separately; identical while both run)
     for part in ("A", "B"):
         run, tst = d["run" + part], d["tst" + part]
-        tst[...] = np.where((run > 0.5) & (v < p["Vstall_a"]), tst + dt, 0.0)
-        run[...] = np.where(tst > p["Tstall"], 0.0, run)
+        if any_low or tst.any():
+            tst[...] = np.where((run > 0.5) & low, tst + dt, 0.0)
+            run[tst > p["Tstall"]] = 0.0
     # restart of part B
     rb = d["runB"]
-    can = (p["Frst"] > 0) & (rb < 0.5) & (v > p["Vrst"])
-    d["trst"][...] = np.where(can, d["trst"] + dt, 0.0)
-    restart = d["trst"] > p["Trestart"]
-    rb[...] = np.where(restart, 1.0, rb)
-    d["tstB"][...] = np.where(restart, 0.0, d["tstB"])
-    d["trst"][...] = np.where(restart, 0.0, d["trst"])
+    if p["_frst"] and (rb < 0.5).any():
+        can = (p["Frst"] > 0) & (rb < 0.5) & (v > p["Vrst"])
+        d["trst"][...] = np.where(can, d["trst"] + dt, 0.0)
+        restart = d["trst"] > p["Trestart"]
+        rb[restart] = 1.0
+        d["tstB"][restart] = 0.0
+        d["trst"][restart] = 0.0
     # thermal relay
-    th1, th2 = p["Th1t"], p["Th2t"]
-    active = (th1 > 0) & (th2 > th1)
-    span = np.where(active, th2 - th1, 1.0)
-    for part, th in (("A", x[2]), ("B", x[3])):
-        f = np.clip((th2 - th) / span, 0.0, 1.0)
-        fth = d["fth" + part]
-        fth[...] = np.where(active & (th > th1), np.minimum(fth, f), fth)
+    if p["_thermal"]:
+        th1, th2 = p["Th1t"], p["Th2t"]
+        for part, th in (("A", x[2]), ("B", x[3])):
+            hot = th > th1
+            if hot.any():
+                f = np.minimum(np.maximum((th2 - th) / p["_thspan"], 0.0), 1.0)
+                fth = d["fth" + part]
+                fth[...] = np.where(hot & p["_thon"], np.minimum(fth, f), fth)
     # contactor
-    c1off, c2off, c1on, c2on = p["Vc1off"], p["Vc2off"], p["Vc1on"], p["Vc2on"]
-    band_off = np.where(c1off > c2off, c1off - c2off, 1.0)
-    trip = np.where(c1off > c2off, np.clip((c1off - vm) / band_off, 0.0, 1.0), (vm < c2off) * 1.0)
     kcon, kmin = d["kcon"], d["kmin"]
-    kcon[...] = np.minimum(kcon, 1.0 - trip)
-    kmin[...] = np.minimum(kmin, kcon)
-    band_on = np.where(c1on > c2on, c1on - c2on, 1.0)
-    rec = np.where(c1on > c2on, np.clip((vm - c2on) / band_on, 0.0, 1.0), (vm >= c1on) * 1.0)
-    kcon[...] = np.where(vm >= c2on, np.maximum(kcon, 1.0 - (1.0 - kmin) * (1.0 - rec)), kcon)
-    kmin[...] = np.where(kcon >= 1.0, 1.0, kmin)
+    if (vm < p["Vc1off"]).any() or (kcon < 1.0).any():
+        c1off, c2off, c1on, c2on = p["Vc1off"], p["Vc2off"], p["Vc1on"], p["Vc2on"]
+        band_off = np.where(c1off > c2off, c1off - c2off, 1.0)
+        trip = np.where(c1off > c2off, np.clip((c1off - vm) / band_off, 0.0, 1.0), (vm < c2off) * 1.0)
+        kcon[...] = np.minimum(kcon, 1.0 - trip)
+        kmin[...] = np.minimum(kmin, kcon)
+        band_on = np.where(c1on > c2on, c1on - c2on, 1.0)
+        rec = np.where(c1on > c2on, np.clip((vm - c2on) / band_on, 0.0, 1.0), (vm >= c1on) * 1.0)
+        kcon[...] = np.where(vm >= c2on, np.maximum(kcon, 1.0 - (1.0 - kmin) * (1.0 - rec)), kcon)
+        kmin[kcon >= 1.0] = 1.0
     # undervoltage relay
-    on = p["Fuvr"] > 0
-    for k, vt, tt in (("tuv1", p["UVtr1"], p["Ttr1"]), ("tuv2", p["UVtr2"], p["Ttr2"])):
-        d[k][...] = np.where(on & (vm < vt), d[k] + dt, 0.0)
-        d["kuv"][...] = np.where(on & (d[k] > tt), np.minimum(d["kuv"], 1.0 - p["Fuvr"]), d["kuv"])
+    if p["_uv"]:
+        on = p["Fuvr"] > 0
+        for k, vt, tt in (("tuv1", p["UVtr1"], p["Ttr1"]), ("tuv2", p["UVtr2"], p["Ttr2"])):
+            d[k][...] = np.where(on & (vm < vt), d[k] + dt, 0.0)
+            d["kuv"][...] = np.where(on & (d[k] > tt), np.minimum(d["kuv"], 1.0 - p["Fuvr"]), d["kuv"])

@@ -49,25 +49,37 @@ PARAMS = (
 )
 
 
+def prepare(p):
+    """Derived constants and which optional blocks are present (python flags)."""
+    e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
+    e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
+    p["_satA"], p["_satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
+    p["_has_sat"] = bool(np.any(p["_satB"] > 0))
+    for k in ("TR", "TB", "TA"):
+        on = p[k] > 0
+        p["_" + k] = "all" if on.all() else ("none" if not on.any() else "mixed")
+        p["_" + k + "s"] = np.where(on, p[k], 1.0)
+    p["_kftf"] = p["KF"] / p["TF1"]
+    p["_tctb"] = np.where(p["TB"] > 0, p["TC"] / p["_TBs"], 1.0)
+
+
 def _sat(p, efd):
-    if "_satA" not in p:
-        e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
-        e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
-        p["_satA"], p["_satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
+    if not p["_has_sat"]:
+        return 0.0
     return saturation(efd, p["_satA"], p["_satB"])
 
 
 def init(p, efd0, vt0, where=None):
     """States for field voltage ``efd0`` and terminal voltage ``vt0`` (n, 1); sets ``Vref``."""
+    prepare(p)
     vr0 = (p["KE"] + _sat(p, efd0)) * efd0
     out = (vr0 > p["VRMAX"]) | (vr0 < p["VRMIN"])
     if np.any(out):
         idx = np.flatnonzero(out)
         warnings.warn(f"EXDC1 {[where[i] if where else i for i in idx]}: initial VR outside VRMIN..VRMAX", stacklevel=2)
     y0 = vr0 / p["KA"]
-    tb = p["TB"]
-    vll0 = np.where(tb > 0, y0 * (1.0 - p["TC"] / np.where(tb > 0, tb, 1.0)), 0.0)
-    xf0 = p["KF"] / p["TF1"] * efd0
+    vll0 = np.where(p["TB"] > 0, y0 * (1.0 - p["_tctb"]), 0.0)
+    xf0 = p["_kftf"] * efd0
     p["Vref"] = vt0 + y0
     return np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0])
 
@@ -77,21 +89,41 @@ def efd(p, x):
     return x[3]
 
 
+def _pick(flag, mask, a, b):
+    if flag == "all":
+        return a
+    if flag == "none":
+        return b
+    return np.where(mask, a, b)
+
+
 def derivatives(p, x, vt, dx):
     """Fill ``dx`` (5, n, B) for terminal voltage magnitude ``vt`` (n, B)."""
     vm, vll, vr, e, xf = x
-    tr, tb, ta = p["TR"], p["TB"], p["TA"]
-    vmeas = np.where(tr > 0, vm, vt)
-    dx[0] = np.where(tr > 0, (vt - vm) / np.where(tr > 0, tr, 1.0), 0.0)
-    kf_tf = p["KF"] / p["TF1"]
-    u = p["Vref"] - vmeas - (kf_tf * e - xf)
-    tbs = np.where(tb > 0, tb, 1.0)
-    y = np.where(tb > 0, u * p["TC"] / tbs + vll, u)
-    dx[1] = np.where(tb > 0, (u * (1.0 - p["TC"] / tbs) - vll) / tbs, 0.0)
+    tr_on, tb_on, ta_on = p["TR"] > 0, p["TB"] > 0, p["TA"] > 0
+    if p["_TR"] == "none":
+        vmeas = vt
+        dx[0] = 0.0
+    else:
+        vmeas = _pick(p["_TR"], tr_on, vm, vt)
+        dx[0] = _pick(p["_TR"], tr_on, (vt - vm) / p["_TRs"], 0.0)
+    fb = p["_kftf"] * e - xf
+    u = p["Vref"] - vmeas - fb
+    if p["_TB"] == "none":
+        y = u
+        dx[1] = 0.0
+    else:
+        y = _pick(p["_TB"], tb_on, u * p["_tctb"] + vll, u)
+        dx[1] = _pick(p["_TB"], tb_on, (u * (1.0 - p["_tctb"]) - vll) / p["_TBs"], 0.0)
     vrmax, vrmin = p["VRMAX"], p["VRMIN"]
-    dvr = (p["KA"] * y - vr) / np.where(ta > 0, ta, 1.0)
-    dvr = np.where(((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0)), 0.0, dvr)
-    dx[2] = np.where(ta > 0, dvr, 0.0)
-    vr_eff = np.where(ta > 0, np.clip(vr, vrmin, vrmax), np.clip(p["KA"] * y, vrmin, vrmax))
+    if p["_TA"] == "none":
+        dx[2] = 0.0
+        vr_eff = np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax)
+    else:
+        dvr = (p["KA"] * y - vr) / p["_TAs"]
+        dvr[((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0))] = 0.0
+        dx[2] = _pick(p["_TA"], ta_on, dvr, 0.0)
+        vr_eff = _pick(p["_TA"], ta_on, np.minimum(np.maximum(vr, vrmin), vrmax),
+                       np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
     dx[3] = (vr_eff - (p["KE"] + _sat(p, e)) * e) / p["TE"]
-    dx[4] = (kf_tf * e - xf) / p["TF1"]
+    dx[4] = fb / p["TF1"]

@@ -58,14 +58,17 @@ def init(p, v, s):
     return x, None, pm
 
 
-def source(p, x):
+def source(p, x, work=None):
     """Internal source voltage behind the Norton admittance, (n, B) complex."""
-    return p["E0"] * np.exp(1j * x[0])
-
-
-def derivatives(p, x, v, efd, pm, dx):
-    """Fill ``dx`` (2, n, B); returns the electrical torque Te (n, B)."""
     e = p["E0"] * np.exp(1j * x[0])
+    if work is not None:
+        work["e"] = e
+    return e
+
+
+def derivatives(p, x, v, efd, pm, dx, work=None):
+    """Fill ``dx`` (2, n, B); returns the electrical torque Te (n, B)."""
+    e = work["e"] if work is not None and "e" in work else p["E0"] * np.exp(1j * x[0])
     i = (e - v) * admittance(p)
     te = np.real(e * np.conj(i))
     w = x[1]

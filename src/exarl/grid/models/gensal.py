@@ -63,9 +63,23 @@ def admittance(p):
     return 1.0 / (p["ra"] + 1j * p["Xd2"])
 
 
+def prepare(p):
+    """Derived constants (stored in ``p`` under names starting with ``_``)."""
+    xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
+    p["_k1"] = (xpp - xl) / (xp - xl)
+    p["_k2"] = (xp - xpp) / (xp - xl)
+    p["_k3"] = (xp - xpp) / (xp - xl) ** 2
+    p["_y"] = admittance(p)
+    p["_inv2h"] = 0.5 / p["H"]
+    p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
+    p["_has_sat"] = bool(np.any(p["_satB"] > 0))
+
+
 def _sat(p, x):
     if "_satA" not in p:
-        p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
+        prepare(p)
+    if not p["_has_sat"]:
+        return 0.0
     return saturation(x, p["_satA"], p["_satB"])
 
 
@@ -74,6 +88,7 @@ def init(p, v, s):
 
     Returns ``(x (5, n, 1), efd (n, 1), pm (n, 1))``.
     """
+    prepare(p)
     ra, xq, xpp, xp, xl, xd = p["ra"], p["Xq"], p["Xd2"], p["Xd1"], p["Xl"], p["Xd"]
     i = np.conj(s / v)
     delta = np.angle(v + (ra + 1j * xq) * i)
@@ -90,27 +105,35 @@ def init(p, v, s):
     return x, efd, pm
 
 
-def source(p, x):
-    """Internal voltage E'' (n, B) complex, network frame."""
-    xp, xpp, xl = p["Xd1"], p["Xd2"], p["Xl"]
-    psidpp = (x[2] * (xpp - xl) + x[3] * (xp - xpp)) / (xp - xl)
-    return (1.0 + x[1]) * (psidpp + 1j * x[4]) * np.exp(1j * x[0])
+def source(p, x, work=None):
+    """Internal voltage E'' (n, B) complex, network frame.
+
+    If ``work`` (a dict) is given, the rotation ``exp(j delta)`` is left in it for the
+    :func:`derivatives` call on the same state.
+    """
+    psidpp = x[2] * p["_k1"] + x[3] * p["_k2"]
+    rot = np.exp(1j * x[0])
+    if work is not None:
+        work["rot"] = rot
+    return (1.0 + x[1]) * (psidpp + 1j * x[4]) * rot
 
 
-def derivatives(p, x, v, efd, pm, dx):
-    """Fill ``dx`` (5, n, B) given terminal voltage ``v`` (n, B) complex; returns Te."""
+def derivatives(p, x, v, efd, pm, dx, work=None):
+    """Fill ``dx`` (5, n, B) given terminal voltage ``v`` (n, B) complex; returns Te.
+
+    ``work`` may hold ``rot = exp(j delta)`` from :func:`source` on the same state.
+    """
     xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
     delta, w, eqp, psikd, psiqpp = x
-    psidpp = (eqp * (xpp - xl) + psikd * (xp - xpp)) / (xp - xl)
-    rot = np.exp(1j * delta)
-    epp = (1.0 + w) * (psidpp + 1j * psiqpp)
-    ir = (epp - v * np.conj(rot)) * admittance(p)
+    psidpp = eqp * p["_k1"] + psikd * p["_k2"]
+    rot = work["rot"] if work is not None and "rot" in work else np.exp(1j * delta)
+    ir = ((1.0 + w) * (psidpp + 1j * psiqpp) - v * np.conj(rot)) * p["_y"]
     iq, id_ = ir.real, -ir.imag
     te = psidpp * iq - psiqpp * id_
     kd = eqp - psikd - (xp - xl) * id_
-    ladifd = eqp * (1.0 + _sat(p, eqp)) + (xd - xp) * (id_ + (xp - xpp) / (xp - xl) ** 2 * kd)
-    dx[0] = OMEGA_B * w
-    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) / (2.0 * p["H"])
+    ladifd = eqp * (1.0 + _sat(p, eqp)) + (xd - xp) * (id_ + p["_k3"] * kd)
+    np.multiply(w, OMEGA_B, out=dx[0])
+    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) * p["_inv2h"]
     dx[2] = (efd - ladifd) / p["Td10"]
     dx[3] = kd / p["Td20"]
     dx[4] = (-psiqpp - (xq - xpp) * iq) / p["Tq20"]

@@ -68,8 +68,19 @@ def _stage_k(p):
     return p["K1"] + p["K3"] + p["K5"] + p["K7"]
 
 
+def prepare(p):
+    """Python flags for the optional blocks and derived constants."""
+    for k in ("T1", "T4", "T5", "T6", "T7"):
+        on = p[k] > 0
+        p["_" + k] = "all" if on.all() else ("none" if not on.any() else "mixed")
+        p["_" + k + "s"] = np.where(on, p[k], 1.0)
+    p["_t2t1"] = np.where(p["T1"] > 0, p["T2"] / p["_T1s"], 0.0)
+    p["_k357"] = bool(np.any(p["K3"] != 0) or np.any(p["K5"] != 0) or np.any(p["K7"] != 0))
+
+
 def init(p, pm0, where=None, unsupported=UNSUPPORTED):
     """States for mechanical power ``pm0`` (n, 1); sets ``P0`` and may relax limits."""
+    prepare(p)
     used = [(k, i) for k in unsupported if k in p for i in np.flatnonzero(p[k][:, 0] != 0)]
     if used:
         raise CaseError(f"{NAME}: unsupported features in use (deadband / gate table): "
@@ -88,36 +99,57 @@ def init(p, pm0, where=None, unsupported=UNSUPPORTED):
     return np.stack([z, gv0, gv0, gv0, gv0, gv0])
 
 
+def _lag(p, k, state, inp):
+    f = p["_" + k]
+    if f == "all":
+        return state
+    if f == "none":
+        return inp
+    return np.where(p[k] > 0, state, inp)
+
+
 def _lag_chain(p, x):
-    gv = np.clip(x[1], p["PMIN"], p["PMAX"])
-    x4 = np.where(p["T4"] > 0, x[2], gv)
-    x5 = np.where(p["T5"] > 0, x[3], x4)
-    x6 = np.where(p["T6"] > 0, x[4], x5)
-    x7 = np.where(p["T7"] > 0, x[5], x6)
-    return x4, x5, x6, x7
+    gv = np.minimum(np.maximum(x[1], p["PMIN"]), p["PMAX"])
+    x4 = _lag(p, "T4", x[2], gv)
+    x5 = _lag(p, "T5", x[3], x4)
+    x6 = _lag(p, "T6", x[4], x5)
+    x7 = _lag(p, "T7", x[5], x6)
+    return gv, x4, x5, x6, x7
 
 
-def pm(p, x):
-    """Mechanical power (n, B), machine base."""
-    x4, x5, x6, x7 = _lag_chain(p, x)
-    return p["K1"] * x4 + p["K3"] * x5 + p["K5"] * x6 + p["K7"] * x7
+def pm(p, x, omega=None):
+    """Mechanical power (n, B), machine base (``omega`` unused: no turbine damping)."""
+    gv, x4, x5, x6, x7 = _lag_chain(p, x)
+    out = p["K1"] * x4
+    if p["_k357"]:
+        out = out + p["K3"] * x5 + p["K5"] * x6 + p["K7"] * x7
+    return out
 
 
-def _tc(t):
-    return np.where(t > 0, t, 1.0)
+def _dlag(p, k, dx_row, state, inp):
+    f = p["_" + k]
+    if f == "none":
+        dx_row[...] = 0.0
+    elif f == "all":
+        dx_row[...] = (inp - state) / p["_" + k + "s"]
+    else:
+        dx_row[...] = np.where(p[k] > 0, (inp - state) / p["_" + k + "s"], 0.0)
 
 
 def derivatives(p, x, omega, dx):
     """Fill ``dx`` (6, n, B) for speed deviation ``omega`` (n, B)."""
-    t1, t2 = p["T1"], p["T2"]
     kw = p["K"] * omega
-    y = np.where(t1 > 0, kw * t2 / _tc(t1) + x[0], kw)
-    dx[0] = np.where(t1 > 0, (kw * (1.0 - t2 / _tc(t1)) - x[0]) / _tc(t1), 0.0)
-    gv = np.clip(x[1], p["PMIN"], p["PMAX"])
-    rate = np.clip((p["P0"] - y - gv) / p["T3"], p["UC"], p["UO"])
-    dx[1] = np.where(((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0)), 0.0, rate)
-    x4, x5, x6, _ = _lag_chain(p, x)
-    dx[2] = np.where(p["T4"] > 0, (gv - x[2]) / _tc(p["T4"]), 0.0)
-    dx[3] = np.where(p["T5"] > 0, (x4 - x[3]) / _tc(p["T5"]), 0.0)
-    dx[4] = np.where(p["T6"] > 0, (x5 - x[4]) / _tc(p["T6"]), 0.0)
-    dx[5] = np.where(p["T7"] > 0, (x6 - x[5]) / _tc(p["T7"]), 0.0)
+    if p["_T1"] == "none":
+        y = kw
+        dx[0] = 0.0
+    else:
+        y = np.where(p["T1"] > 0, kw * p["_t2t1"] + x[0], kw)
+        dx[0] = np.where(p["T1"] > 0, (kw * (1.0 - p["_t2t1"]) - x[0]) / p["_T1s"], 0.0)
+    gv, x4, x5, x6, _ = _lag_chain(p, x)
+    rate = np.minimum(np.maximum((p["P0"] - y - gv) / p["T3"], p["UC"]), p["UO"])
+    rate[((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0))] = 0.0
+    dx[1] = rate
+    _dlag(p, "T4", dx[2], x[2], gv)
+    _dlag(p, "T5", dx[3], x[3], x4)
+    _dlag(p, "T6", dx[4], x[4], x5)
+    _dlag(p, "T7", dx[5], x[5], x6)

@@ -1,0 +1,77 @@
+"""IEESGO: IEEE standard steam turbine-governor (PSS/E IEESGO).
+
+States ``f1`` (K1/(1 + s T1) on the speed deviation), ``f2`` (lead-lag
+(1 + s T2)/(1 + s T3)), ``f3`` (steam inlet lag T4 after the PMIN..PMAX limiter),
+``f4`` (reheater, K2/(1 + s T5)) and ``f5`` (crossover, K3/(1 + s T6))::
+
+    y2 = f1 T2/T3 + f2;   h = clip(P0 - y2, PMIN, PMAX)
+    Pm = (1 - K2) f3 + (1 - K3) f4 + f5
+
+A zero T1, T4, T5 or T6 makes that lag algebraic. Reference: IEEE Committee Report
+(1973); PSS/E Model Library (IEESGO); ANDES ``andes/models/governor/ieesgo.py``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from exarl.grid.models.base import Param
+from exarl.grid.models.lag import lag_out, lag_rate
+
+NAME = "IEESGO"
+FAMILY = "governor"
+STATES = ("f1", "f2", "f3", "f4", "f5")
+PARAMS = (
+    Param("T1", 0.0, "s", "controller lag", "nonnegative"),
+    Param("T2", 0.0, "s", "lead compensation", "nonnegative"),
+    Param("T3", None, "s", "governor lag", "positive"),
+    Param("T4", 0.0, "s", "steam inlet delay", "nonnegative"),
+    Param("T5", 0.0, "s", "reheater delay", "nonnegative"),
+    Param("T6", 0.0, "s", "crossover delay", "nonnegative"),
+    Param("K1", None, "pu", "1/droop", "nonnegative"),
+    Param("K2", 0.0, "pu", "fraction after the reheater"),
+    Param("K3", 0.0, "pu", "fraction after the crossover"),
+    Param("PMAX", None, "pu", "maximum power (machine base)"),
+    Param("PMIN", 0.0, "pu", "minimum power (machine base)"),
+)
+
+
+def _chain(p, x, omega):
+    f1 = lag_out(x[0], p["K1"] * omega, p["T1"])
+    y2 = f1 * p["T2"] / p["T3"] + x[1]
+    h = np.minimum(np.maximum(p["P0"] - y2, p["PMIN"]), p["PMAX"])
+    f3 = lag_out(x[2], h, p["T4"])
+    f4 = lag_out(x[3], p["K2"] * f3, p["T5"])
+    f5 = lag_out(x[4], p["K3"] * f4, p["T6"])
+    return f1, h, f3, f4, f5
+
+
+def init(p, pm0, where=None):
+    k2, k3 = p["K2"], p["K3"]
+    gain = (1.0 - k2) + (1.0 - k3) * k2 + k3 * k2   # Pm / f3 in steady state
+    h0 = pm0 / gain
+    for lim, cond in (("PMAX", h0 > p["PMAX"]), ("PMIN", h0 < p["PMIN"])):
+        if np.any(cond):
+            warnings.warn(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(cond[:, 0])]}: initial output outside {lim}; {lim} moved to it", stacklevel=2)
+            p[lim] = np.where(cond, h0, p[lim])
+    p["P0"] = h0
+    z = np.zeros_like(h0)
+    return np.stack([z, z, h0, k2 * h0, k3 * k2 * h0])
+
+
+def pm(p, x, omega=None):
+    if omega is None:
+        omega = np.zeros_like(x[0])
+    _, _, f3, f4, f5 = _chain(p, x, omega)
+    return (1.0 - p["K2"]) * f3 + (1.0 - p["K3"]) * f4 + f5
+
+
+def derivatives(p, x, omega, dx):
+    f1, h, f3, f4, _ = _chain(p, x, omega)
+    dx[0] = lag_rate(x[0], p["K1"] * omega, p["T1"])
+    dx[1] = (f1 * (1.0 - p["T2"] / p["T3"]) - x[1]) / p["T3"]
+    dx[2] = lag_rate(x[2], h, p["T4"])
+    dx[3] = lag_rate(x[3], p["K2"] * f3, p["T5"])
+    dx[4] = lag_rate(x[4], p["K3"] * f4, p["T6"])

@@ -1,0 +1,268 @@
+"""Per-model tests: declarations (parametrised over the registries), equilibrium at
+initialisation, and hand-computed responses of single blocks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from exarl.grid.errors import CaseError
+from exarl.grid.models import EXCITERS, FAMILIES, GENERATORS, GOVERNORS, LOADS, acmtblu1
+from exarl.grid.models.base import build_params, quadratic_saturation, saturation
+from exarl.grid.network import small_solve
+from exarl.grid.psse import DYR_FIELDS
+
+ALL = [(fam, name, m) for fam, reg in FAMILIES.items() for name, m in reg.items()]
+
+# representative records (values from the 39-bus dyr files)
+RECORDS = {
+    "GENCLS": {"H": 5.0, "D": 2.0, "ra": 0.0, "xs": 0.2},
+    "GENSAL": dict(Td10=7.0, Td20=0.03, Tq20=0.035, H=3.0, D=1.0, Xd=1.2, Xq=0.8, Xd1=0.22, Xd2=0.2, Xl=0.16, S10=0.05, S12=0.3),
+    "GENROU": dict(Td10=3.797, Td20=0.033, Tq10=0.438, Tq20=0.07, H=5.8, D=0.0, Xd=2.134, Xq=2.049, Xd1=0.319, Xq1=0.478, Xd2=0.224, Xl=0.185, S10=0.0943, S12=0.4881),
+    "EXDC1": dict(TR=0.0, KA=40.0, TA=0.1, TB=0.0, TC=0.0, VRMAX=1.0, VRMIN=-1.0, KE=0.1, TE=0.5, KF=0.05, TF1=0.7, Switch=0, E1=2.8, SE1=0.08, E2=3.7, SE2=0.33),
+    "IEEET1": dict(TR=0.0, KA=5.0, TA=0.06, VRMAX=5.2, VRMIN=-4.16, KE=1.0, TE=0.83, KF=0.04, TF=1.0, Switch=0, E1=2.8, SE1=0.041, E2=3.8, SE2=0.368),
+    "WSIEG1": dict(K=25.0, T1=0.0, T2=0.0, T3=0.1, UO=1.0, UC=-10.0, PMAX=1.01, PMIN=0.0, T4=0.3, K1=1.0),
+    "IEEEG1": dict(K=20.0, T1=0.0, T2=0.0, T3=0.1, UO=0.1, UC=-0.5, PMAX=10.0, PMIN=0.4, T4=0.32, K1=0.27, T5=10.0, T6=0.13, K5=0.25, T7=0.12, K7=0.48),
+    "TGOV1": dict(R=0.05, T1=0.49, VMAX=27.0, VMIN=0.4, T2=2.1, T3=7.0, Dt=0.0),
+    "GAST": dict(R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=0.9, KT=2.0, VMAX=0.9, VMIN=0.31, Dt=0.0),
+    "IEESGO": dict(T1=0.0, T2=0.0, T3=0.02, T4=0.673, T5=3.0, T6=0.45, K1=14.3, K2=0.7, K3=1.0, PMAX=10.0, PMIN=0.5),
+    "ACMTBLU1": dict(Tstall=0.033, Trestart=0.4, Tv=0.02, Tf=0.05, CompLF=0.0, CompPF=0.98, Vstall=0.5, Rstall=0.124, Xstall=0.114, LFadj=0.3, Kp1=0.0, Np1=1.0, Kq1=6.0, Nq1=2.0, Kp2=12.0, Np2=3.2, Kq2=11.0, Nq2=2.5, Vbrk=0.86, Frst=0.2, Vrst=0.95, CmpKpf=1.0, CmpKqf=-3.3, Vc1off=0.5, Vc2off=0.4, Vc1on=0.65, Vc2on=0.55, Tth=15.0, Th1t=1.0, Th2t=2.9, Fuvr=0.0, UVtr1=0.5, Ttr1=0.02, UVtr2=0.9, Ttr2=5.0),
+}
+
+
+def params(name, n=1, **over):
+    m = next(m for _, nm, m in ALL if nm == name)
+    rec = {**RECORDS[name], **over}
+    return build_params(name, m.PARAMS, [rec] * n, [f"dev{i}" for i in range(n)])
+
+
+@pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])
+def test_declarations(fam, name, m):
+    assert m.NAME == name and m.FAMILY == fam
+    assert len(set(m.STATES)) == len(m.STATES) > 0
+    names = [q.name for q in m.PARAMS]
+    assert len(set(names)) == len(names)
+    # the dyr fields of the data layer are all declared by the model
+    assert set(DYR_FIELDS[name]) <= set(names), set(DYR_FIELDS[name]) - set(names)
+    assert name in RECORDS
+
+
+def test_build_params_reports_all_problems():
+    from exarl.grid.models import gensal
+    bad = {**RECORDS["GENSAL"], "H": -1.0}
+    del bad["Xd"]
+    with pytest.raises(CaseError) as e:
+        build_params("GENSAL", gensal.PARAMS, [bad, RECORDS["GENSAL"]], ["bus 30", "bus 31"])
+    msg = str(e.value)
+    assert "bus 30: Xd missing" in msg and "bus 30: H=-1" in msg and "bus 31" not in msg
+
+
+def test_quadratic_saturation_points():
+    a, b = quadratic_saturation(np.array([0.08]), np.array([0.33]), 2.8, 3.7)
+    assert saturation(np.array([2.8]), a, b)[0] == pytest.approx(0.08)
+    assert saturation(np.array([3.7]), a, b)[0] == pytest.approx(0.33)
+    assert saturation(np.array([0.5]), a, b)[0] == 0.0
+
+
+# --- generators -----------------------------------------------------------------------
+
+V0 = np.array([[1.02 * np.exp(0.3j)], [0.98 * np.exp(-0.1j)]])
+S0 = np.array([[0.8 + 0.3j], [0.5 - 0.1j]])
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+def test_generator_equilibrium_and_power(name):
+    m = GENERATORS[name]
+    p = params(name, n=2)
+    x, efd, pm = m.init(p, V0, S0)
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, V0, efd, pm, dx)
+    assert np.abs(dx).max() < 1e-12
+    i = (m.source(p, x) - V0) * m.admittance(p)
+    np.testing.assert_allclose(V0 * np.conj(i), S0, atol=1e-12)   # Norton source delivers S0
+
+
+@pytest.mark.parametrize("name", sorted(GENERATORS))
+def test_generator_swing_step(name):
+    """A mechanical power step dP at t = 0+: d omega/dt = dP / (2H) (Te unchanged)."""
+    m = GENERATORS[name]
+    p = params(name, n=2)
+    x, efd, pm = m.init(p, V0, S0)
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, V0, efd, pm + 0.1, dx)
+    np.testing.assert_allclose(dx[1], 0.1 / (2 * p["H"]), rtol=1e-12)
+    assert np.abs(dx[2:]).max() < 1e-12 if len(m.STATES) > 2 else True
+
+
+def test_gensal_field_step():
+    """Efd step of 0.1 pu: d E'q/dt = 0.1 / T'do."""
+    m = GENERATORS["GENSAL"]
+    p = params("GENSAL", n=2)
+    x, efd, pm = m.init(p, V0, S0)
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, V0, efd + 0.1, pm, dx)
+    np.testing.assert_allclose(dx[2], 0.1 / 7.0, rtol=1e-12)
+
+
+# --- exciters and governors -------------------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(EXCITERS))
+def test_exciter_equilibrium_and_voltage_step(name):
+    m = EXCITERS[name]
+    p = params(name, n=2)
+    efd0 = np.array([[1.8], [2.2]])
+    vt0 = np.array([[1.0], [1.02]])
+    x = m.init(p, efd0, vt0)
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, vt0, dx)
+    assert np.abs(dx).max() < 1e-12
+    np.testing.assert_allclose(m.efd(p, x), efd0)
+    # terminal voltage drops by 0.01 pu: regulator rate KA * 0.01 / TA (TR = TB = 0)
+    m.derivatives(p, x, vt0 - 0.01, dx)
+    np.testing.assert_allclose(dx[2], p["KA"] * 0.01 / p["TA"], rtol=1e-12)
+    assert np.abs(dx[3]).max() < 1e-12
+
+
+def test_exdc1_regulator_limit_holds():
+    m = EXCITERS["EXDC1"]
+    p = params("EXDC1")
+    x = m.init(p, np.array([[1.8]]), np.array([[1.0]]))
+    x[2] = p["VRMAX"]
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, np.array([[0.5]]), dx)    # wants to rise further: held
+    assert dx[2, 0, 0] == 0.0
+
+
+@pytest.mark.parametrize("name", sorted(GOVERNORS))
+def test_governor_equilibrium(name):
+    m = GOVERNORS[name]
+    p = params(name, n=2)
+    pm0 = np.array([[0.7], [0.85]])
+    x = m.init(p, pm0)
+    dx = np.zeros_like(x)
+    w0 = np.zeros((2, 1))
+    m.derivatives(p, x, w0, dx)
+    assert np.abs(dx).max() < 1e-12
+    np.testing.assert_allclose(m.pm(p, x, w0), pm0, rtol=1e-12)
+
+
+def test_governor_speed_steps_by_hand():
+    w = np.array([[0.001]])
+    # WSIEG1: d gv/dt = -K w / T3
+    m, p = GOVERNORS["WSIEG1"], params("WSIEG1")
+    x = m.init(p, np.array([[0.8]]))
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, w, dx)
+    assert dx[1, 0, 0] == pytest.approx(-25.0 * 0.001 / 0.1)
+    # TGOV1: d x1/dt = -(w / R) / T1
+    m, p = GOVERNORS["TGOV1"], params("TGOV1")
+    x = m.init(p, np.array([[0.8]]))
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, w, dx)
+    assert dx[0, 0, 0] == pytest.approx(-(0.001 / 0.05) / 0.49)
+    # GAST: d x1/dt = -(w / R) / T1 (below the temperature limit)
+    m, p = GOVERNORS["GAST"], params("GAST")
+    x = m.init(p, np.array([[0.8]]))
+    dx = np.zeros_like(x)
+    m.derivatives(p, x, w, dx)
+    assert dx[0, 0, 0] == pytest.approx(-(0.001 / 0.05) / 0.4)
+
+
+def test_wsieg1_rejects_deadbands():
+    m = GOVERNORS["WSIEG1"]
+    p = params("WSIEG1", DB1=0.036)
+    with pytest.raises(CaseError, match="DB1"):
+        m.init(p, np.array([[0.8]]))
+
+
+# --- A/C motor ------------------------------------------------------------------------------
+
+def motor(v0=0.98, n=1):
+    p = params("ACMTBLU1", n=n)
+    x, d = acmtblu1.init(p, np.full((n, 1), 2.15 + 0j), np.full((n, 1), v0), 100.0, ["m"] * n)
+    return p, x, d
+
+
+def test_motor_initial_consumption_and_base():
+    p, x, d = motor()
+    assert p["MVA"][0, 0] == pytest.approx(215.0)          # CompLF 0 -> 1: MVA = MW
+    y = acmtblu1.admittance(p, d, np.array([[0.98]]), x[1], np.ones((1, 1)))
+    s = np.conj(y) * 0.98 ** 2 * 100.0
+    assert s.real[0, 0] == pytest.approx(215.0)
+    assert s.imag[0, 0] == pytest.approx(215.0 * np.tan(np.arccos(0.98)))
+    dx = np.zeros_like(x)
+    acmtblu1.derivatives(p, x, d, np.array([[0.98]]), np.ones((1, 1)), dx)
+    assert np.abs(dx).max() < 1e-12
+
+
+def test_motor_running_curve_below_vbrk():
+    p, x, d = motor()
+    v = 0.7
+    y = acmtblu1.running_admittance(p, np.array([[v]]), np.ones((1, 1)))
+    pq = np.conj(y[0, 0]) * v * v
+    p0 = 1.0 - 0.0
+    q0 = np.tan(np.arccos(0.98)) - 6.0 * (0.98 - 0.86) ** 2
+    assert pq.real == pytest.approx(p0 + 12.0 * (0.86 - v) ** 3.2)
+    assert pq.imag == pytest.approx(q0 + 11.0 * (0.86 - v) ** 2.5)
+
+
+def test_motor_stalls_after_tstall_and_draws_stall_impedance():
+    p, x, d = motor()
+    v = np.array([[0.45]])
+    steps = 0
+    while d["runA"][0, 0] > 0.5:
+        acmtblu1.update_discrete(p, x, d, v, 0.005)
+        steps += 1
+    assert steps == 7                     # timer 0.035 > Tstall = 0.033
+    assert d["runB"][0, 0] == 0.0
+    y = acmtblu1.admittance(p, d, v, x[1], np.ones((1, 1)))
+    np.testing.assert_allclose(y, 2.15 / (0.124 + 0.114j))
+
+
+def test_motor_restart_only_part_b_and_thermal_trip():
+    p, x, d = motor()
+    d["runA"][...] = 0.0
+    d["runB"][...] = 0.0
+    v = np.array([[0.97]])
+    for _ in range(81):                    # 0.405 s > Trestart = 0.4
+        acmtblu1.update_discrete(p, x, d, v, 0.005)
+    assert d["runB"][0, 0] == 1.0 and d["runA"][0, 0] == 0.0
+    # thermal: theta half-way between Th1t and Th2t trips half of part A
+    x[2] = 0.5 * (1.0 + 2.9)
+    acmtblu1.update_discrete(p, x, d, v, 0.005)
+    assert d["fthA"][0, 0] == pytest.approx(0.5)
+    x[2] = 1.5                              # cooling does not reconnect
+    acmtblu1.update_discrete(p, x, d, v, 0.005)
+    assert d["fthA"][0, 0] == pytest.approx(0.5)
+
+
+def test_motor_thermal_input_is_bounded_at_zero_voltage():
+    """Stalled or running, the unit current tends to 0 with V (no GridPACK blow-up)."""
+    p, x, d = motor()
+    dx = np.zeros_like(x)
+    acmtblu1.derivatives(p, x, d, np.array([[1e-11]]), np.ones((1, 1)), dx)
+    assert dx[2, 0, 0] == pytest.approx(-x[2, 0, 0] / 15.0)
+
+
+def test_motor_contactor_linear_drop_and_reconnect():
+    p, x, d = motor()
+    x[0] = 0.45                              # between Vc2off = 0.4 and Vc1off = 0.5
+    acmtblu1.update_discrete(p, x, d, np.array([[0.45]]), 0.005)
+    assert d["kcon"][0, 0] == pytest.approx(0.5)
+    x[0] = 0.48                              # rising inside the off band: no reconnection
+    acmtblu1.update_discrete(p, x, d, np.array([[0.48]]), 0.005)
+    assert d["kcon"][0, 0] == pytest.approx(0.5)
+    x[0] = 0.6                               # 0.55..0.65: half of what dropped reconnects
+    acmtblu1.update_discrete(p, x, d, np.array([[0.6]]), 0.005)
+    assert d["kcon"][0, 0] == pytest.approx(0.75)
+    x[0] = 0.7
+    acmtblu1.update_discrete(p, x, d, np.array([[0.7]]), 0.005)
+    assert d["kcon"][0, 0] == 1.0
+
+
+def test_small_solve_matches_lapack():
+    rng = np.random.default_rng(1)
+    a = np.eye(3)[:, :, None] + 0.3 * (rng.normal(size=(3, 3, 5)) + 1j * rng.normal(size=(3, 3, 5)))
+    b = rng.normal(size=(3, 5)) + 1j * rng.normal(size=(3, 5))
+    ref = np.linalg.solve(a.transpose(2, 0, 1), b.T[:, :, None])[:, :, 0].T
+    np.testing.assert_allclose(small_solve(a.copy(), b), ref, rtol=1e-10, atol=1e-12)
