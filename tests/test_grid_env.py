@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from exarl.envs.grid_shedding import LoadSheddingEnv, LoadSheddingGymEnv, envelope
+from exarl.envs.grid_shedding import LoadSheddingEnv, LoadSheddingGymEnv
+from exarl.grid.recovery import envelope
 from exarl.grid.scenario import Scenario
 
 NO_ACTION = np.zeros((2, 3))

@@ -34,6 +34,7 @@ import numpy as np
 
 from exarl.grid.case import load_case
 from exarl.grid.powerflow import solve_power_flow
+from exarl.grid.recovery import envelope
 from exarl.grid.scenario import Scenario
 from exarl.grid.simulator import Simulator
 
@@ -41,12 +42,6 @@ OBSERVED = (504, 507, 508, 518)
 CONTROLLED = (504, 507, 518)
 MIN_SHED = 0.01
 """Sheds below this fraction are ignored, as in HADREC."""
-
-
-def envelope(t_since_clear: np.ndarray) -> np.ndarray:
-    """Voltage the recovery standard requires t seconds after clearing (before: 0.95)."""
-    t = np.asarray(t_since_clear, dtype=float)
-    return np.select([t < 0, t < 0.33, t < 0.5, t < 1.5], [0.95, 0.7, 0.8, 0.9], 0.95)
 
 
 @lru_cache(maxsize=8)
