@@ -101,7 +101,7 @@ def plot(trace: dict, cases: list, out: Path) -> None:
     fig, axes = plt.subplots(1, len(cases) // 2, figsize=(11, 4), dpi=120, sharey=True)
     for ax, duration in zip(np.atleast_1d(axes), sorted({d for d, _ in cases})):
         t_clear = 1.0 + duration
-        ax.plot(t, np.where(t >= 1.0, envelope(t - t_clear), np.nan), "k--", lw=1.2, label="recovery envelope")
+        ax.plot(t, np.where(t >= t_clear, envelope(t - t_clear), np.nan), "k--", lw=1.2, label="recovery envelope")
         for b, (d, shed) in enumerate(cases):
             if d == duration:
                 ax.plot(t, np.abs(trace["v"][:, 0, b]), label="V504, " + ("20 % shed x2" if shed else "no shedding"))
