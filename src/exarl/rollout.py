@@ -77,8 +77,10 @@ class _Trace:
         self.t += 1
 
     def result(self, reward_shift: float) -> EpisodeBatch:
-        active = self.active[:self.t]
-        weights = active[:, :, None]
-        obs = np.where(weights, self.obs[:self.t], 0.0)
-        returns = np.where(active, self.rewards[:self.t] - reward_shift, 0.0).sum(axis=0)
-        return EpisodeBatch(returns, active.sum(axis=0), obs.sum(axis=0), (obs**2).sum(axis=0))
+        """Per-candidate sums over time. Each candidate's series is summed as one contiguous
+        row, so its result has the same bits whatever K is (numpy sums contiguous rows
+        pairwise but strided columns sequentially)."""
+        active = np.ascontiguousarray(self.active[:self.t].T)                                   # (K, T)
+        obs = np.ascontiguousarray(np.where(active[:, None, :], self.obs[:self.t].transpose(1, 2, 0), 0.0))  # (K, d, T)
+        rewards = np.ascontiguousarray(np.where(active, self.rewards[:self.t].T - reward_shift, 0.0))
+        return EpisodeBatch(rewards.sum(axis=1), active.sum(axis=1), obs.sum(axis=2), (obs**2).sum(axis=2))

@@ -1,0 +1,43 @@
+"""Rollouts: one episode per copy, masking of finished copies, bit-identical for any pool size."""
+
+import numpy as np
+import pytest
+
+from exarl.config import EnvConfig
+from exarl.envs import make_pool
+from exarl.normalizer import ObsNormalizer
+from exarl.policies import ActionHead, make_policy
+from exarl.rollout import run_episodes
+
+
+def _returns(pool_size: int, kind: str, env: EnvConfig, n: int = 6):
+    pool = make_pool(env, pool_size)
+    head = ActionHead(pool.action_space)
+    obs_dim = pool.observation_space.shape[0]
+    policy = make_policy(kind, obs_dim, head.out_dim, [8])
+    params = np.random.default_rng(0).normal(0, 0.5, (n, policy.n_params))
+    returns, steps, obs_sum = [], [], []
+    for start in range(0, n, pool_size):
+        ids = list(range(start, min(start + pool_size, n)))
+        rows = params[ids + [ids[-1]] * (pool_size - len(ids))]
+        out = run_episodes(pool, policy.bind(rows), head, ObsNormalizer.identity(obs_dim), ids)
+        returns += list(out.returns[:len(ids)])
+        steps += list(out.steps[:len(ids)])
+        obs_sum += list(out.obs_sum[:len(ids)])
+    return np.array(returns), np.array(steps), np.array(obs_sum)
+
+
+@pytest.mark.parametrize("kind", ["mlp", "lstm"])
+@pytest.mark.parametrize("env", [EnvConfig("Pendulum-v1", max_episode_steps=40), EnvConfig("CartPole-v1")])
+def test_results_do_not_depend_on_pool_size(kind, env):
+    one, four, six = (_returns(k, kind, env) for k in (1, 4, 6))
+    for a, b in [(one, six), (four, six)]:
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_finished_copies_stop_counting():
+    # CartPole episodes end at different times: steps differ, and returns equal steps (reward 1)
+    returns, steps, _ = _returns(6, "mlp", EnvConfig("CartPole-v1"))
+    assert len(set(steps.tolist())) > 1
+    np.testing.assert_array_equal(returns, steps)
