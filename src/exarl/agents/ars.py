@@ -124,10 +124,15 @@ class ARS:
         return ARSState(np.array(theta0, dtype=np.float64), float(step_size), float(sigma), 0,
                         RunningStats.empty(obs_dim))
 
+    def normalizer(self, state: ARSState) -> ObsNormalizer:
+        """The observation normalizer of this iteration (V2), or the identity (V1)."""
+        if self.params.normalize_obs:
+            return state.obs_stats.freeze()
+        return ObsNormalizer.identity(len(state.obs_stats.mean))
+
     def ask(self, state: ARSState) -> Candidates:
         p = self.params
-        normalizer = state.obs_stats.freeze() if p.normalize_obs else ObsNormalizer.identity(len(state.obs_stats.mean))
-        return Candidates(p.seed, state.iteration, state.theta.copy(), state.noise, normalizer,
+        return Candidates(p.seed, state.iteration, state.theta.copy(), state.noise, self.normalizer(state),
                           p.n_directions, p.episodes_per_candidate, p.reward_shift)
 
     def tell(self, state: ARSState, candidates: Candidates, results: Results) -> tuple[ARSState, dict]:
