@@ -28,8 +28,11 @@ def _returns(pool_size: int, kind: str, env: EnvConfig, n: int = 6):
 
 
 @pytest.mark.parametrize("kind", ["mlp", "lstm"])
-@pytest.mark.parametrize("env", [EnvConfig("Pendulum-v1", max_episode_steps=40), EnvConfig("CartPole-v1")])
+@pytest.mark.parametrize("env", [EnvConfig("Pendulum-v1", max_episode_steps=40), EnvConfig("CartPole-v1"),
+                                 EnvConfig("tests.helpers:JitterEnv", {"max_ms": 0.0, "min_length": 3,
+                                                                       "max_length": 30})])
 def test_results_do_not_depend_on_pool_size(kind, env):
+    """Same bits for a candidate whichever pool (size, neighbours, padded length) it ran in."""
     one, four, six = (_returns(k, kind, env) for k in (1, 4, 6))
     for a, b in [(one, six), (four, six)]:
         for x, y in zip(a, b):

@@ -77,10 +77,11 @@ class _Trace:
         self.t += 1
 
     def result(self, reward_shift: float) -> EpisodeBatch:
-        """Per-candidate sums over time. Each candidate's series is summed as one contiguous
-        row, so its result has the same bits whatever K is (numpy sums contiguous rows
-        pairwise but strided columns sequentially)."""
-        active = np.ascontiguousarray(self.active[:self.t].T)                                   # (K, T)
-        obs = np.ascontiguousarray(np.where(active[:, None, :], self.obs[:self.t].transpose(1, 2, 0), 0.0))  # (K, d, T)
-        rewards = np.ascontiguousarray(np.where(active, self.rewards[:self.t].T - reward_shift, 0.0))
-        return EpisodeBatch(rewards.sum(axis=1), active.sum(axis=1), obs.sum(axis=2), (obs**2).sum(axis=2))
+        """Per-candidate sums over time, accumulated strictly in time order (a cumulative sum:
+        numpy's pairwise ``sum`` would group terms by the padded length T, so a candidate's
+        bits would depend on which other candidates shared its pool)."""
+        active = self.active[:self.t]                                          # (T, K)
+        obs = np.where(active[:, :, None], self.obs[:self.t], 0.0)             # (T, K, d)
+        rewards = np.where(active, self.rewards[:self.t] - reward_shift, 0.0)  # (T, K)
+        total = lambda x: np.cumsum(x, axis=0)[-1]  # noqa: E731
+        return EpisodeBatch(total(rewards), active.sum(axis=0), total(obs), total(obs**2))
