@@ -64,3 +64,92 @@ class SeenObsEnv(gym.Env):
     def step(self, action):
         self.t += 1
         return self.obs_at(self.seed_, self.t), float(action[0]), False, self.t >= self.length, {}
+
+
+def _world_rank() -> int:
+    import os
+
+    return int(os.environ.get("PMI_RANK", os.environ.get("OMPI_COMM_WORLD_RANK", "0")))
+
+
+class GroupEnv(gym.Env):
+    """An env computed by a group of ranks: every reset and step allreduces (group rank + 1)
+    over ``comm``; the sum is observation entry 1 (1 without a communicator). A group whose
+    ranks do not step together deadlocks, which the MPI tests would see as a timeout."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), dtype=np.float64)
+    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
+
+    def __init__(self, comm=None, length: int = 6):
+        self.comm, self.length = comm, length
+
+    def _obs(self) -> np.ndarray:
+        value = 1.0 if self.comm is None else float(self.comm.allreduce(self.comm.Get_rank() + 1))
+        return np.array([self.t + self.np_random.uniform(), value])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self.t += 1
+        return self._obs(), float(action[0]) - 0.1 * self.t, False, self.t >= self.length, {}
+
+
+class FailingEnv(gym.Env):
+    """On world rank ``fail_rank``, the ``fail_at``-th reset raises (``mode = "raise"``),
+    hangs (``"hang"``) or kills the process (``"die"``); elsewhere a short deterministic episode."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), dtype=np.float64)
+    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
+    resets = 0
+
+    def __init__(self, fail_rank: int = 1, fail_at: int = 20, mode: str = "raise", length: int = 5):
+        self.fail_rank, self.fail_at, self.mode, self.length = fail_rank, fail_at, mode, length
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        FailingEnv.resets += 1
+        if _world_rank() == self.fail_rank and FailingEnv.resets == self.fail_at:
+            if self.mode == "raise":
+                raise RuntimeError(f"simulated failure at reset {self.fail_at}")
+            if self.mode == "hang":
+                import time
+
+                time.sleep(3600)
+            import os
+            import signal
+
+            os.kill(os.getpid(), signal.SIGKILL)
+        self.t = 0
+        return self.np_random.standard_normal(2), {}
+
+    def step(self, action):
+        self.t += 1
+        return self.np_random.standard_normal(2), float(action[0]), False, self.t >= self.length, {}
+
+
+class JitterEnv(gym.Env):
+    """Deterministic episodes (length and observations from the seed) whose steps take a random
+    0..``max_ms`` of wall time (unseeded): results must not depend on which actor finishes first."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), dtype=np.float64)
+    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
+
+    def __init__(self, max_ms: float = 1.0, min_length: int = 2, max_length: int = 12):
+        self.max_s, self.min_length, self.max_length = max_ms / 1000, min_length, max_length
+        self._clock = np.random.default_rng()
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.length = 0, int(self.np_random.integers(self.min_length, self.max_length + 1))
+        return self.np_random.standard_normal(2), {}
+
+    def step(self, action):
+        import time
+
+        time.sleep(self._clock.uniform(0, self.max_s))
+        self.t += 1
+        reward = float(action[0]) - float(self.np_random.uniform())
+        return self.np_random.standard_normal(2), reward, False, self.t >= self.length, {}

@@ -15,19 +15,38 @@ from exarl import noise
 from exarl.agents.ars import Candidates
 from exarl.config import Config, EnvConfig
 from exarl.envs import make_pool
-from exarl.normalizer import ObsNormalizer, RunningStats
+from exarl.normalizer import ObsNormalizer
 from exarl.policies import ActionHead, Policy, make_policy
 from exarl.rollout import run_episodes
 
 
 @dataclass
 class Partial:
-    """Results for a subset of candidates (``indices``), mergeable into an iteration's Results."""
+    """Results for a subset of candidates (``indices``), mergeable into an iteration's Results.
+
+    Observation statistics travel as per-candidate sums, not as pooled statistics: the learner
+    adds them up in candidate order (:func:`exarl.workflows.combine`), which gives the same bits
+    however the candidates were split over actors. (Merging pooled per-block statistics would
+    not: floating-point addition is not associative.)
+    """
 
     indices: np.ndarray
+    """(n,) candidate indices (or evaluation episode ids)."""
     returns: np.ndarray
+    """(n,) mean return over the candidate's episodes."""
     steps: np.ndarray
-    obs_stats: RunningStats
+    """(n,) env steps used."""
+    obs_sum: np.ndarray
+    """(n, obs_dim) sum of the observations each candidate's policy saw."""
+    obs_sq: np.ndarray
+    """(n, obs_dim) sum of their squares."""
+
+    @classmethod
+    def of_returns(cls, indices, returns: np.ndarray, obs_dim: int) -> Partial:
+        """Evaluation results: returns only (evaluation feeds no statistics)."""
+        n = len(returns)
+        return cls(np.asarray(indices, dtype=np.int64), np.asarray(returns, dtype=np.float64),
+                   np.zeros(n, dtype=np.int64), np.zeros((n, obs_dim)), np.zeros((n, obs_dim)))
 
 
 def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
@@ -80,16 +99,19 @@ class Actor:
                 steps[chunk] += out.steps[:n]
                 obs_sum[chunk] += out.obs_sum[:n]
                 obs_sq[chunk] += out.obs_sq[:n]
-        keep = np.isfinite(returns) & np.isfinite(obs_sum).all(axis=1)
-        stats = RunningStats.from_sums(float(steps[keep].sum()), obs_sum[keep].sum(axis=0), obs_sq[keep].sum(axis=0))
-        return Partial(indices, returns, steps, stats)
+        return Partial(indices, returns, steps, obs_sum, obs_sq)
 
     def evaluate(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
-                 episodes: int) -> np.ndarray:
-        """Returns (episodes,) of theta itself, no reward shift; feeds no normalizer."""
+                 episodes: int | range) -> np.ndarray:
+        """Returns of theta itself, no reward shift; feeds no normalizer.
+
+        ``episodes``: a count (episodes 0..n-1) or the range of episode ids to run (a workflow
+        splits one evaluation over actors); episode e always starts from the same seed.
+        """
+        ids_all = range(episodes) if isinstance(episodes, int) else episodes
         returns = []
-        for start in range(0, episodes, self.batch):
-            ids = range(start, min(start + self.batch, episodes))
+        for start in range(0, len(ids_all), self.batch):
+            ids = ids_all[start:start + self.batch]
             net = self._bind(np.repeat(theta[None], len(ids), axis=0))
             seeds = [noise.eval_seed(seed, iteration, e) for e in ids]
             out = run_episodes(self.pool, net, self.head, normalizer, seeds)

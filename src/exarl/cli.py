@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--out", help="run directory (default: a new one under runs/)")
     train.add_argument("--resume", metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.add_argument("-n", "--procs", type=int, metavar="P",
+                       help="run on P MPI ranks: starts mpiexec itself (see docs/mpi.md)")
+    train.add_argument("--workflow", choices=["sync", "async", "rma"], help="train.workflow")
 
     evaluate = sub.add_parser("evaluate", help="evaluate a trained policy")
     evaluate.add_argument("policy", help="run directory or policy.npz")
@@ -47,15 +50,51 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    args.argv = argv
+    from exarl.workflows.comm import WorkerError, launched_size
+
+    in_mpi = args.command == "train" and args.procs is None and launched_size() > 1
+    speak = not in_mpi or _world_rank() == 0  # only rank 0 prints
     try:
-        return {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "envs": cmd_envs}[args.command](args)
-    except ExarlError as err:
+        code = {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "envs": cmd_envs}[args.command](args)
+    except WorkerError as err:
         print(f"exarl: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        code = EXIT_FAIL
+    except ExarlError as err:
+        if speak:
+            print(f"exarl: error: {err}", file=sys.stderr)
+        code = EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("exarl: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        if speak:
+            print("exarl: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except BaseException:
+        if not in_mpi:
+            raise
+        import traceback
+
+        print(f"exarl: rank {_world_rank()} failed:", file=sys.stderr)
+        traceback.print_exc()
+        code = EXIT_FAIL
+    if in_mpi and code != EXIT_OK:
+        sys.stderr.flush()
+        if not speak and code == EXIT_BAD_INPUT:
+            import time
+
+            time.sleep(5)  # every rank saw the same bad input: let rank 0 report it and abort the job
+        from mpi4py import MPI
+
+        MPI.COMM_WORLD.Abort(code)  # never leave the other ranks waiting
+    return code
+
+
+def _world_rank() -> int:
+    from exarl.workflows.comm import world
+
+    comm = world()
+    return comm.Get_rank() if comm is not None else 0
 
 
 def _train_config(args):
@@ -63,12 +102,13 @@ def _train_config(args):
     from exarl.errors import ConfigError
 
     overrides = list(args.set)
-    for key, value in (("env.id", args.env), ("train.iterations", args.iterations), ("train.seed", args.seed)):
+    for key, value in (("env.id", args.env), ("train.iterations", args.iterations), ("train.seed", args.seed),
+                       ("train.workflow", args.workflow)):
         if value is not None:
             overrides.append(f"{key}={json.dumps(value)}")
     if args.resume:
-        if args.config or args.env or args.seed is not None or args.set:
-            raise ConfigError("--resume continues a run with its own config; only --iterations may change")
+        if args.config or args.env or args.seed is not None or args.set or args.workflow:
+            raise ConfigError("--resume continues a run with its own config; only --iterations (and -n) may change")
         from exarl.runs import RunDir
 
         run_dir = RunDir.open(args.resume)
@@ -82,10 +122,30 @@ def cmd_train(args) -> int:
     from exarl.progress import TrainingProgress
     from exarl.runs import RunDir
     from exarl.trainer import Trainer
+    from exarl.workflows.comm import check_launch, world
 
     config = _train_config(args)
+    if args.procs is not None:
+        from exarl.launch import launch
+
+        return launch(config, args.procs, args.argv)
+    comm = world()
+    workflow = None
+    if comm is None:
+        check_launch(config, 1)
+    else:
+        import signal
+
+        from exarl.workflows.mpi import start
+
+        if comm.Get_rank() != 0:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # rank 0 handles Ctrl-C and checkpoints
+        workflow = start(config, comm)
+        if workflow is None:  # an actor or env-group rank: it has served until the learner stopped
+            return EXIT_OK
     progress = TrainingProgress(config, enabled=not args.quiet)
-    trainer = Trainer(config, on_iteration=progress.update)
+    trainer = Trainer(config, workflow, on_iteration=progress.update)
+    failed = True
     try:
         if args.resume:
             run_dir = RunDir.open(args.resume)
@@ -94,9 +154,18 @@ def cmd_train(args) -> int:
             run_dir = RunDir.create(args.out, config)
         print(f"exarl: run directory {run_dir.path}", file=sys.stderr)
         with progress:
-            run = trainer.train(run_dir, resume=bool(args.resume))
+            try:
+                run = trainer.train(run_dir, resume=bool(args.resume))
+            except Exception as err:
+                from exarl.workflows.comm import WorkerError
+
+                if isinstance(err, WorkerError):
+                    raise WorkerError(f"{err}; checkpoint kept: continue with exarl train --resume {run_dir.path}")
+                raise
+        failed = False
     finally:
-        trainer.close()
+        if comm is None or not failed:  # after a failure under MPI, main() aborts the job instead
+            trainer.close()
     png = learning_curve([run.path], run.path / "learning_curve.png")
     final = run.final_eval
     summary = f"iteration {run.state.iteration}, {run.state.env_steps} env steps"

@@ -82,7 +82,20 @@ class TrainConfig:
     batch: int = 0
     """Candidates stepped together in one process (0 = all of this actor's candidates)."""
     workflow: str = "sync"
-    """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks)."""
+    """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks: a learner and >= 1 actor)."""
+    procs_per_env: int = 1
+    """MPI ranks per environment: groups of this many ranks run one env (its constructor gets
+    the group communicator as ``comm``); the group's first rank is the actor."""
+    max_staleness: int = 0
+    """async/rma: results computed at theta_{j-s}, s <= this, are accepted for iteration j
+    (0 = exact ARS). With s > 0 idle actors start the next iterations' candidates around the
+    current theta instead of waiting for the slowest rollout of this one."""
+    task_size: int = 0
+    """async/rma: candidates per task (0 = about 2N / (4 x actors); even when max_staleness > 0,
+    so a +/- pair is evaluated at one theta)."""
+    task_timeout_s: float = 0.0
+    """MPI workflows: stop the run, naming the rank and task, if a task takes longer than this
+    (0 = no limit)."""
 
 
 @dataclass
@@ -116,6 +129,12 @@ class Config:
             (t.keep_checkpoints < 1, "train.keep_checkpoints must be >= 1"),
             (t.batch < 0, "train.batch must be >= 0"),
             (t.workflow not in ("sync", "async", "rma"), f"train.workflow = {t.workflow!r} must be sync, async or rma"),
+            (t.procs_per_env < 1, f"train.procs_per_env = {t.procs_per_env} must be >= 1"),
+            (t.max_staleness < 0, f"train.max_staleness = {t.max_staleness} must be >= 0"),
+            (t.max_staleness > 0 and t.workflow == "sync",
+             f"train.max_staleness = {t.max_staleness} needs workflow async or rma (sync is exact)"),
+            (t.task_size < 0, f"train.task_size = {t.task_size} must be >= 0"),
+            (t.task_timeout_s < 0, f"train.task_timeout_s = {t.task_timeout_s} must be >= 0"),
             (self.env.max_episode_steps < 0, "env.max_episode_steps must be >= 0"),
         ]
         bad = [msg for failed, msg in problems if failed]

@@ -5,6 +5,7 @@ Layout::
     RUN_DIR/
       config.toml            the resolved config (every key, defaults included)
       metrics.csv            one row per iteration (see METRICS)
+      timing.csv             one row per iteration and MPI rank: rollout / comm / update / idle seconds
       checkpoints/ckpt_XXXXXX.npz   agent state after XXXXXX iterations (last few kept)
       policy.npz             theta + observation normalizer + what it takes to rebuild the policy
       learning_curve.png
@@ -33,9 +34,14 @@ from exarl.normalizer import ObsNormalizer, RunningStats
 METRICS = [
     "iteration", "env_steps", "wall_time_s", "return_mean", "return_max", "return_std", "top_return",
     "eval_return", "eval_std", "step_size", "noise", "step_norm", "bad_candidates",
-    "rollout_s", "update_s", "eval_s",
+    "rollout_s", "update_s", "eval_s", "comm_s", "idle_s", "utilization",
 ]
-"""Columns of metrics.csv; ``eval_return``/``eval_std`` are empty on rows without evaluation."""
+"""Columns of metrics.csv; ``eval_return``/``eval_std`` are empty on rows without evaluation.
+``comm_s``/``idle_s`` are the learner's, ``utilization`` the actors' mean rollout share of the
+iteration's wall time (per rank: timing.csv)."""
+
+TIMING = ["iteration", "rank", "role", "tasks", "rollout_s", "comm_s", "idle_s", "update_s", "utilization"]
+"""Columns of timing.csv: one row per iteration and rank (seconds; utilization = rollout / wall)."""
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -62,6 +68,10 @@ class RunDir:
     @property
     def metrics_path(self) -> Path:
         return self.path / "metrics.csv"
+
+    @property
+    def timing_path(self) -> Path:
+        return self.path / "timing.csv"
 
     @property
     def policy_path(self) -> Path:
@@ -114,6 +124,24 @@ class RunDir:
             f.write(line.getvalue())
             f.flush()
 
+    def append_timing(self, rows: list[dict]) -> None:
+        new = not self.timing_path.exists()
+        out = io.StringIO()
+        writer = csv.DictWriter(out, TIMING, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+        with open(self.timing_path, "a") as f:
+            f.write(out.getvalue())
+
+    def timing(self) -> list[dict]:
+        """Rows of timing.csv (numbers as floats, role as text); [] if there is none."""
+        if not self.timing_path.is_file():
+            return []
+        with open(self.timing_path, newline="") as f:
+            return [{k: (v if k == "role" else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+
     def metrics(self) -> list[dict[str, float | None]]:
         """Rows of metrics.csv as floats (None for empty cells); malformed rows are skipped."""
         if not self.metrics_path.is_file():
@@ -140,6 +168,20 @@ class RunDir:
                 except ValueError:
                     continue
         _atomic_write(self.metrics_path, ("\n".join(keep) + "\n").encode())
+        if self.timing_path.is_file():
+            rows = []
+            with open(self.timing_path, newline="") as f:
+                for row in csv.DictReader(f):
+                    try:
+                        if int(float(row["iteration"])) <= iteration and None not in row.values():
+                            rows.append(row)
+                    except (TypeError, ValueError):  # a row cut short by a kill
+                        continue
+            out = io.StringIO()
+            writer = csv.DictWriter(out, TIMING)
+            writer.writeheader()
+            writer.writerows(rows)
+            _atomic_write(self.timing_path, out.getvalue().encode())
 
     # -- checkpoints ------------------------------------------------------------------------
     def save_checkpoint(self, state: ARSState, wall_time_s: float, keep: int) -> Path:

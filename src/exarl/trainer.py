@@ -16,6 +16,7 @@ from exarl.agents.ars import ARS, ARSParams, ARSState
 from exarl.config import Config
 from exarl.runs import RunDir
 from exarl.workflows import Workflow
+from exarl.workflows.comm import WorkerError
 from exarl.workflows.sync import LocalSync
 
 
@@ -98,15 +99,31 @@ class Trainer:
                 t3 = time.perf_counter()
                 row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
                            rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2, **results.extra)
+                self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
                 self.run.append_metrics(row)
                 if state.iteration % t.checkpoint_every == 0:
                     self.run.save_checkpoint(state, t3 - start, t.keep_checkpoints)
                 self.on_iteration(row)
         except KeyboardInterrupt:
             interrupted = True
+        except WorkerError:  # an actor failed: keep the last complete iteration, then report
+            self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
+            raise
         self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
         self.save_policy(state)
         return Run(self.run.path, state, self.run.metrics(), interrupted)
+
+    def _record_timing(self, iteration: int, wall_s: float, update_s: float, row: dict) -> None:
+        """Per-rank rollout / communication / update / idle seconds into timing.csv; summary into row."""
+        take = getattr(self.workflow, "take_timing", None)
+        if take is None:
+            return
+        rows = take(iteration, wall_s, update_s)
+        self.run.append_timing(rows)
+        learner = next(r for r in rows if r["rank"] == 0)
+        actors = [r for r in rows if r["role"] != "learner"]
+        row.update(comm_s=learner["comm_s"], idle_s=learner["idle_s"],
+                   utilization=float(np.mean([r["utilization"] for r in actors])) if actors else 0.0)
 
     def evaluate(self, state: ARSState) -> np.ndarray:
         """Returns of theta itself on ``eval_episodes`` seeded episodes (no normalizer update)."""

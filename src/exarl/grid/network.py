@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["PortNetwork", "BOLTED_FAULT", "small_solve"]
+__all__ = ["PortNetwork", "BOLTED_FAULT", "small_solve", "solve_unit_plus_diag"]
 
 #: Shunt admittance of a bolted three-phase fault (pu), as in GridPACK.
 BOLTED_FAULT = -1e9j
@@ -50,18 +50,20 @@ class PortNetwork:
         e = np.zeros((n, len(self.inj)), complex)
         e[self.inj, np.arange(len(self.inj))] = 1.0
         self._zcols = sla.lu_solve(self._lu, e)  # Y^{-1}[:, inj]  (n, n_inj)
-        self._cache: dict[int, np.ndarray] = {-1: np.ascontiguousarray(self._zcols[self.ports])}
+        self._cache: dict[tuple, np.ndarray] = {(-1, None): np.ascontiguousarray(self._zcols[self.ports])}
 
     def z(self, fault_bus: int = -1, y_fault: complex = BOLTED_FAULT) -> np.ndarray:
-        """``Z[ports, inj]`` (n_port, n_inj) complex for no fault (-1) or a fault at a bus index."""
-        key = int(fault_bus)
+        """``Z[ports, inj]`` (n_port, n_inj) complex for no fault (-1) or a fault of shunt
+        admittance ``y_fault`` (pu) at a bus index; memoised per (bus, y_fault)."""
+        bus = int(fault_bus)
+        key = (bus, None) if bus < 0 else (bus, complex(y_fault))
         if key not in self._cache:
             n = self.y.shape[0]
             ek = np.zeros(n, complex)
-            ek[key] = 1.0
+            ek[bus] = 1.0
             zcol = sla.lu_solve(self._lu, ek)            # Y^{-1} e_k
             zrow = sla.lu_solve(self._lu, ek, trans=1)   # e_k^T Y^{-1}  (Y^T solve)
-            zkk = zcol[key]
+            zkk = zcol[bus]
             z = self._zcols - np.outer(zcol, zrow[self.inj]) * (y_fault / (1.0 + y_fault * zkk))
             self._cache[key] = np.ascontiguousarray(z[self.ports])
         return self._cache[key]
@@ -77,7 +79,7 @@ def small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ``a`` (n, n, B), ``b`` (n, B); Gaussian elimination without pivoting, vectorised over
     the scenarios (for the few nonlinear buses, n <= ~5, this beats a batched LAPACK
     call). The matrices here are ``I + Z_nn diag(Y)``: identity plus a small coupling,
-    diagonally dominant, so pivoting is not needed. ``a`` is overwritten.
+    diagonally dominant, so pivoting is not needed. ``a`` is not modified.
 
     >>> a = np.array([[2.0, 1.0], [1.0, 3.0]])[:, :, None] * np.ones(2)
     >>> small_solve(a.astype(complex), np.array([[3.0, 3.0], [5.0, 5.0]], complex)).real.round(12)
@@ -85,14 +87,40 @@ def small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
            [1.4, 1.4]])
     """
     n = a.shape[0]
-    x = b.copy()
-    for k in range(n - 1):
-        piv = a[k, k]
-        f = a[k + 1:, k] / piv
-        a[k + 1:, k + 1:] -= f[:, None, :] * a[k, k + 1:][None, :, :]
-        x[k + 1:] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        if k < n - 1:
-            x[k] -= np.sum(a[k, k + 1:] * x[k + 1:], axis=0)
-        x[k] /= a[k, k]
+    aug = np.empty((n, n + 1) + a.shape[2:], np.result_type(a, b))
+    aug[:, :n] = a
+    aug[:, n] = b
+    return _eliminate(aug)
+
+
+def _eliminate(aug: np.ndarray) -> np.ndarray:
+    """Solution of the augmented systems ``aug = [a | b]`` (n, n + 1, B), overwritten."""
+    n = aug.shape[0]
+    for k in range(n - 1):                  # forward elimination, right-hand side included
+        f = aug[k + 1:, k] / aug[k, k]
+        aug[k + 1:, k + 1:] -= f[:, None] * aug[k, k + 1:][None]
+    x = aug[:, n]
+    for k in range(n - 1, -1, -1):          # back substitution
+        xk = x[k]
+        for j in range(k + 1, n):           # explicit: n is small, a reduction call costs more
+            xk -= aug[k, j] * x[j]
+        xk /= aug[k, k]
     return x
+
+
+def solve_unit_plus_diag(z: np.ndarray, y: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``(I + z[:, :, s] diag(y[:, s])) x[:, s] = b[:, s]`` for every scenario ``s``.
+
+    ``z`` (n, n, B), ``y`` (n, B), ``b`` (n, B) complex; returns ``x`` (n, B). This is the
+    nonlinear-bus system of the network solution (``z = Z_nn``, ``y`` the bus admittances).
+
+    >>> z = np.full((2, 2, 1), 0.5 + 0j); y = np.array([[1.0], [2.0]], complex)
+    >>> solve_unit_plus_diag(z, y, np.array([[1.0], [1.0]], complex)).real.round(12).ravel()
+    array([0.4, 0.4])
+    """
+    n = z.shape[0]
+    aug = np.empty((n, n + 1) + y.shape[1:], complex)
+    np.multiply(z, y[None, :, :], out=aug[:, :n])
+    aug.reshape(n * (n + 1), -1)[:: n + 2] += 1.0  # the diagonal: I + Z diag(y)
+    aug[:, n] = b
+    return _eliminate(aug)

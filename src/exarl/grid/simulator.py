@@ -9,6 +9,12 @@ as in GridPACK's ``dsf`` (PSS/E-style "alternating" solution)::
     V1 = net(xp);  f1 = f(xp, V1);  x  = x + dt/2 (f0 + f1)
     motor relays and timers updated with |V1|;  V1 is the reported voltage at t + dt
 
+Cost: at the batch sizes of interest every numpy call is cheap and there are many, so
+the step is organised to make few of them: generator sources go to the port voltages in
+one product (``Z_g = Z C_g diag(y_gen)`` per topology), parameters are expanded to
+(n, B) once per reset (:meth:`_Block.broadcast`), motor factors that depend only on the
+discrete state are formed once per step, and a motor's voltage terms once per voltage.
+
 Events act between steps: a bolted fault at ``fault_start`` switches the topology for
 the steps that start in ``[fault_start, fault_start + duration)``; ``shed`` scales the
 controlled loads before the next step. A scenario whose state turns non-finite or whose
@@ -25,6 +31,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -33,7 +40,7 @@ from exarl.grid.case import Case
 from exarl.grid.errors import CaseError
 from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, LOADS
 from exarl.grid.models.base import build_params
-from exarl.grid.network import PortNetwork, small_solve
+from exarl.grid.network import BOLTED_FAULT, PortNetwork, solve_unit_plus_diag
 from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.psse import MODEL_KIND
 from exarl.grid.scenario import Scenario
@@ -41,6 +48,7 @@ from exarl.grid.scenario import Scenario
 __all__ = ["Simulator", "Scenario"]
 
 OMEGA_B = 2.0 * np.pi * 60.0
+_TWO_PI = 2.0 * np.pi
 
 
 @dataclass
@@ -63,6 +71,28 @@ class _Block:
             v = x[self.off:self.off + self.ns * self.n].reshape(self.ns, self.n, x.shape[1])
             cache[id(x)] = v
         return v
+
+    @cached_property
+    def sel(self):
+        """``dev`` as a slice when it is a contiguous range (indexing gives a view), else ``dev``."""
+        return _as_slice(self.dev)
+
+    def broadcast(self, batch: int) -> dict:
+        """The parameters with every (n, 1) array expanded to a contiguous (n, B) copy.
+
+        Same values as :attr:`p`; an operation between arrays of equal shape skips
+        numpy's broadcasting set-up, which at these sizes costs more than the arithmetic.
+        """
+        return {k: np.ascontiguousarray(np.broadcast_to(v, (self.n, batch)))
+                if isinstance(v, np.ndarray) and v.shape == (self.n, 1) else v for k, v in self.p.items()}
+
+
+def _as_slice(idx):
+    """An integer index array as the equivalent slice when it is a contiguous increasing run."""
+    idx = np.asarray(idx, int)
+    if idx.ndim == 1 and idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx
 
 
 class Simulator:
@@ -87,6 +117,9 @@ class Simulator:
         ``{model: {param: value}}`` replacing dyr values for every device of the model.
     nl_iters : int
         Iterations of the motor/shed-load solution per network solve.
+    fault_admittance : complex
+        Shunt admittance of a bus fault, pu system base (default bolted, ``-j 1e9``;
+        ``1 / (rf + j xf)`` reproduces ANDES's ``Fault``).
     """
 
     def __init__(self, case: Case, batch: int = 1, dt: float = 0.005, *,
@@ -94,10 +127,11 @@ class Simulator:
                  controlled: Sequence[int] = (504, 507, 518),
                  record: bool | Sequence[int] | str = False,
                  overrides: Mapping[str, Mapping[str, float]] | None = None,
-                 nl_iters: int = 2, pf=None):
+                 nl_iters: int = 2, pf=None, fault_admittance: complex = BOLTED_FAULT):
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.case, self.B, self.dt, self.nl_iters = case, int(batch), float(dt), int(nl_iters)
+        self.fault_admittance = complex(fault_admittance)
         overrides = {k.upper(): dict(v) for k, v in (overrides or {}).items()}
         self.pf = pf if pf is not None else solve_power_flow(case)
         sb = case.base_mva
@@ -267,7 +301,6 @@ class Simulator:
         self._cm[[nlpos[b] for b in self.motor_bus], np.arange(self.n_motor)] = 1.0
         self._ctrl_nl = np.array([nlpos[b] for b in self.controlled], int)
         self._nl_inj = np.array([inj.index(b) for b in nl_bus], int)
-        self._eye_nl = np.eye(len(nl_bus))[:, :, None]
         self._ys_ctrl = ybus_load[self.controlled][:, None]    # static admittance at controlled buses
         ctrl_index = {b: i for i, b in enumerate(self.controlled)}
         self._motor_ctrl = np.array([ctrl_index.get(b, -1) for b in self.motor_bus], int)
@@ -277,6 +310,11 @@ class Simulator:
         self._topo_keys = [-1]
         self._work = [{} for _ in self._blocks_gen]
         self._cm_identity = self._cm.shape[0] == self._cm.shape[1] and np.array_equal(self._cm, np.eye(self._cm.shape[0]))
+        # hot-path indices as slices where they are contiguous (views instead of copies)
+        self._gport_s, self._mport_s = _as_slice(self._gport), _as_slice(self._mport)
+        self._nlport_s, self._ctrl_nl_s = _as_slice(self._nlport), _as_slice(self._ctrl_nl)
+        self._oport_s = _as_slice(self._oport)
+        self._blocks_all = self._blocks_gen + self._blocks_exc + self._blocks_gov + self._blocks_mot
         self.reset([Scenario()] * self.B)
 
     # ------------------------------------------------------------------------------------
@@ -302,25 +340,37 @@ class Simulator:
                 codes.append(0)
                 k_on.append(-1)
                 k_off.append(-1)
-        self._zlist = [self.net.z(k) for k in self._topo_keys]
+        self._zlist = [self.net.z(k, self.fault_admittance) for k in self._topo_keys]
+        # generator sources straight to port voltages: Zg = Z[:, inj] C_g diag(y_gen)
+        self._zglist = [(z @ self._cg) * self._ygen[:, 0] for z in self._zlist]
         self._fault_code = np.array(codes, int)
         self._k_on, self._k_off = np.array(k_on), np.array(k_off)
+        self._topo_events = {int(k) for k in np.concatenate([self._k_on, self._k_off]) if k >= 0}
         self._topo = None
         self.k = 0
-        for b in self._blocks_gen + self._blocks_exc + self._blocks_gov + self._blocks_mot:
+        for b in self._blocks_all:
             b.__dict__.pop("_views", None)
+            b.pb = b.broadcast(self.B)
         self.x = np.ascontiguousarray(np.repeat(self.x0, self.B, axis=1))
         self._efd_b = np.repeat(self._efd0, self.B, axis=1)
         self._pm_b = np.repeat(self._pm0, self.B, axis=1)
+        self._omega_b = np.zeros((len(self.gen_bus), self.B))
+        self._e_b = np.zeros((len(self.gen_bus), self.B), complex)
         self._buf = {n: np.zeros_like(self.x) for n in ("xp", "f0", "f1", "prev")}
+        self._ones_x = np.ones(self.x.size)
+        self._views = {n: self._block_views(a) for n, a in (("x", self.x), *self._buf.items())}
         self.motor_d = [{k: np.repeat(v, self.B, axis=1) for k, v in d.items()} for d in self._motor_d0]
         self.online = np.ones((len(self.controlled), self.B))
+        self._shed_changed()
         self.diverged = np.zeros(self.B, bool)
         self.diverged_at = np.full(self.B, np.nan)
+        self._any_diverged = False
         self._set_topology(0)
         self._vnl = None
+        self._vt_memo = None
         iters, self.nl_iters = self.nl_iters, max(self.nl_iters, 8)
-        self.v = self._solve(self.x)
+        self._refresh_motor_weights()
+        self.v = self._solve(self._views["x"])
         self.nl_iters = iters
         self._theta0 = np.angle(self.v[self._mport]) if self.n_motor else None
         self._switched = False
@@ -348,6 +398,7 @@ class Simulator:
         new = np.where(self.diverged, self.online, new)
         applied = (self.online - new).T
         self.online = new
+        self._shed_changed()
         return applied
 
     def advance(self, duration: float) -> dict:
@@ -366,7 +417,8 @@ class Simulator:
         motor = {}
         if self.n_motor:
             for key in ("runA", "runB", "fthA", "fthB", "kcon"):
-                motor[key] = np.concatenate([d[key] for d in self.motor_d], axis=0).T.copy()
+                ds = [d[key] for d in self.motor_d]
+                motor[key] = (ds[0] if len(ds) == 1 else np.concatenate(ds, axis=0)).T.copy()
             motor["p_mw"] = (self._motor_power().real * self.case.base_mva).T
         return {"t": self.t, "v": np.abs(self.v[self._oport]).T, "load_fraction": self.online.T.copy(),
                 "motor": motor, "diverged": self.diverged.copy()}
@@ -389,7 +441,13 @@ class Simulator:
     # ------------------------------------------------------------------------------------
 
     def _set_topology(self, k: int) -> None:
-        """Select each scenario's network for the step starting at step index ``k``."""
+        """Select each scenario's network for the step starting at step index ``k``.
+
+        The topology only changes at a fault's first or clearing step (``_topo_events``).
+        """
+        if self._topo is not None and k not in self._topo_events:
+            self._switched = False
+            return
         faulted = (self._k_on <= k) & (k < self._k_off)
         topo = np.where(faulted, self._fault_code, 0)
         if self._topo is not None and np.array_equal(topo, self._topo):
@@ -399,15 +457,18 @@ class Simulator:
         self._changed = np.ones(self.B, bool) if self._topo is None else topo != self._topo
         self._topo = topo
         u = np.unique(topo)
+        n_nl = len(self._nlport)
         if len(u) == 1:
             self._z, self._zb = self._zlist[u[0]], None
             z = self._z
+            self._zg = self._zglist[u[0]]
             self._znn = z[np.ix_(self._nlport, self._nl_inj)]
             self._zpn = z[:, self._nl_inj]
-            self._znn_t = self._znn[:, :, None]
+            self._znn_t = np.ascontiguousarray(np.broadcast_to(self._znn[:, :, None], (n_nl, n_nl, self.B)))
         else:
             self._z, self._zb = None, np.stack(self._zlist)[topo]
             z = self._zb
+            self._zg = np.stack(self._zglist)[topo]
             self._znn = z[:, self._nlport][:, :, self._nl_inj]
             self._zpn = z[:, :, self._nl_inj]
             self._znn_t = np.ascontiguousarray(self._znn.transpose(1, 2, 0))
@@ -419,134 +480,186 @@ class Simulator:
             return z @ i
         return np.matmul(z, i.T[:, :, None])[:, :, 0].T
 
-    def _motor_fonline(self):
-        ext = np.vstack([self.online, np.ones((1, self.B))])
-        return ext[self._motor_ctrl]
+    def _block_views(self, a: np.ndarray) -> tuple:
+        """Per-family lists of every block's (n_states, n, B) view of ``a`` (n_vars, B)."""
+        return tuple([b.view(a) for b in blocks] for blocks in
+                     (self._blocks_gen, self._blocks_exc, self._blocks_gov, self._blocks_mot))
 
-    def _motor_admittance(self, x, vmag_m):
+    def _shed_changed(self) -> None:
+        """Quantities derived from ``online``: motor online fractions, shed-load admittance."""
+        ext = np.vstack([self.online, np.ones((1, self.B))])
+        self._fon = ext[self._motor_ctrl]
+        self._shedding = bool(np.any(self.online < 1.0))
+        self._yshed = -(1.0 - self.online) * self._ys_ctrl
+
+    def _refresh_motor_weights(self) -> None:
+        """Per-motor factors of the admittance that depend only on discrete state and shedding."""
+        self._motor_w = [b.model.weights(b.pb, d, self._fon[sl])
+                         for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices)]
+
+    def _motor_voltage(self, vn):
+        """Motor |V| (n_motor, B) for the nonlinear-bus voltages ``vn`` (n_nl, B), and each
+        motor block's voltage terms (``voltage_terms``), memoised on the ``vn`` object: a
+        solve's solution is also the derivatives' voltage and the next solve's first guess."""
+        memo = self._vt_memo
+        if memo is not None and memo[0] is vn:
+            return memo[1], memo[2]
+        vmag = np.abs(vn)
+        vm = vmag if self._cm_identity else self._cm.T @ vmag
+        vts = [b.model.voltage_terms(b.pb, vm[sl]) for b, sl in zip(self._blocks_mot, self._motor_slices)]
+        self._vt_memo = (vn, vm, vts)
+        return vm, vts
+
+    def _motor_admittance(self, mviews, vmag_m, weights=None, vts=None):
         """(n_motor, B) equivalent admittance of every motor, system base."""
+        weights = self._motor_w if weights is None else weights
+        vts = [None] * len(self._blocks_mot) if vts is None else vts
+        if len(self._blocks_mot) == 1:
+            b = self._blocks_mot[0]
+            return b.model.admittance_w(b.pb, weights[0], vmag_m, mviews[0][1], vts[0])
         out = np.empty((self.n_motor, self.B), complex)
-        fon = self._motor_fonline()
-        for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices):
-            out[sl] = b.model.admittance(b.p, d, vmag_m[sl], b.view(x)[1], fon[sl])
+        for b, w, xb, sl, vt in zip(self._blocks_mot, weights, mviews, self._motor_slices, vts):
+            out[sl] = b.model.admittance_w(b.pb, w, vmag_m[sl], xb[1], vt)
         return out
 
     def _motor_power(self):
-        vm = np.abs(self.v[self._mport])
-        y = self._motor_admittance(self.x, vm)
+        vm = np.abs(self.v[self._mport_s])
+        w = [b.model.weights(b.pb, d, self._fon[sl])
+             for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices)]
+        y = self._motor_admittance(self._views["x"][3], vm, w)
         return np.conj(y) * vm * vm
 
-    def _nl_admittance(self, x, vn):
+    def _nl_admittance(self, mviews, vn):
         """(n_nl, B) admittance of motors + shed correction at the nonlinear buses."""
-        vmag = np.abs(vn)
-        y = np.zeros(vn.shape, complex)
-        if self.n_motor and self._cm_identity:
-            y = self._motor_admittance(x, vmag)
-        elif self.n_motor:
-            y = self._cm @ self._motor_admittance(x, self._cm.T @ vmag) + 0j
-        if len(self.controlled):
-            y[self._ctrl_nl] -= (1.0 - self.online) * self._ys_ctrl
+        if self.n_motor:
+            vm, vts = self._motor_voltage(vn)
+            y = self._motor_admittance(mviews, vm, vts=vts)
+            if not self._cm_identity:
+                y = self._cm @ y + 0j
+        else:
+            y = np.zeros(vn.shape, complex)
+        if self._shedding:
+            y[self._ctrl_nl_s] += self._yshed
         return y
 
-    def _solve(self, x):
-        """Port voltages (n_port, B) complex for state ``x`` in the current topology.
+    def _solve(self, xv):
+        """Port voltages (n_port, B) complex for the state whose block views are ``xv``.
 
-        Generators are linear Norton sources. Motors and shed static loads are
+        Generators are linear Norton sources: ``V_lin = Z_g E`` with ``Z_g = Z C_g
+        diag(y_gen)`` per topology, one product. Motors and shed static loads are
         voltage-dependent admittances ``Y(|V|)`` at the nonlinear buses: each of the
         ``nl_iters`` passes evaluates Y at the latest voltages and solves the small
         per-scenario system ``(I + Z_nn diag(Y)) V_n = V_lin`` exactly.
         """
-        ig = np.empty((len(self.gen_bus), self.B), complex)
-        for b, w in zip(self._blocks_gen, self._work):
+        e = self._e_b
+        for b, xb, w in zip(self._blocks_gen, xv[0], self._work):
             w.clear()
-            ig[b.dev] = self._ygen[b.dev] * b.model.source(b.p, b.view(x), w)
-        iinj = self._cg @ ig
-        z = self._z if self._z is not None else self._zb
-        v = self._bmul(z, iinj)
+            e[b.sel] = b.model.source(b.pb, xb, w)
+        v = self._bmul(self._zg, e)
         if len(self._nlport) == 0:
             return v
-        vlin = v[self._nlport]
+        vlin = v[self._nlport_s]
         vn = vlin if self._vnl is None else self._vnl
-        eye = self._eye_nl
-        znn = self._znn_t
         for _ in range(self.nl_iters):
-            y = self._nl_admittance(x, vn)
-            a = eye + znn * y[None, :, :]
-            vn = small_solve(a, vlin)
-        inl = -y * vn
+            y = self._nl_admittance(xv[3], vn)
+            vn = solve_unit_plus_diag(self._znn_t, y, vlin)
         self._vnl = vn
-        return v + self._bmul(self._zpn, inl)
+        return v - self._bmul(self._zpn, y * vn)
 
-    def _rhs(self, x, v, fbus, dx):
-        vg = v[self._gport]
+    def _rhs(self, xv, v, vn, fbus, dxv):
+        """Fill the derivative blocks ``dxv`` for the state views ``xv``, port voltages ``v``
+        and nonlinear-bus voltages ``vn`` (the motors' terminal voltages)."""
+        vg = v[self._gport_s]
         vt = np.abs(vg)
-        n_gen = len(self.gen_bus)
-        efd = self._efd_b
-        pm = self._pm_b
-        omega = np.empty((n_gen, self.B))
-        for b in self._blocks_gen:
-            omega[b.dev] = b.view(x)[1]
-        for b in self._blocks_exc:
-            efd[b.dev] = b.model.efd(b.p, b.view(x))
-            b.model.derivatives(b.p, b.view(x), vt[b.dev], b.view(dx))
-        for b in self._blocks_gov:
-            pm[b.dev] = b.model.pm(b.p, b.view(x), omega[b.dev])
-            b.model.derivatives(b.p, b.view(x), omega[b.dev], b.view(dx))
-        for b, w in zip(self._blocks_gen, self._work):
-            b.model.derivatives(b.p, b.view(x), vg[b.dev], efd[b.dev], pm[b.dev], b.view(dx), w)
+        efd, pm, omega = self._efd_b, self._pm_b, self._omega_b
+        gx, ex, gvx, mx = xv
+        gd, ed, gvd, md = dxv
+        for b, xb in zip(self._blocks_gen, gx):
+            omega[b.sel] = xb[1]
+        for b, xb, db in zip(self._blocks_exc, ex, ed):
+            sel = b.sel
+            efd[sel] = b.model.efd(b.pb, xb)
+            b.model.derivatives(b.pb, xb, vt[sel], db)
+        for b, xb, db in zip(self._blocks_gov, gvx, gvd):
+            om = omega[b.sel]
+            pm[b.sel] = b.model.pm(b.pb, xb, om)
+            b.model.derivatives(b.pb, xb, om, db)
+        for b, xb, db, w in zip(self._blocks_gen, gx, gd, self._work):
+            sel = b.sel
+            b.model.derivatives(b.pb, xb, vg[sel], efd[sel], pm[sel], db, w)
         if self.n_motor:
-            vm = np.abs(v[self._mport])
-            for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices):
-                b.model.derivatives(b.p, b.view(x), d, vm[sl], fbus[sl], b.view(dx))
+            vm, vts = self._motor_voltage(vn)
+            for b, xb, db, d, sl, vt in zip(self._blocks_mot, mx, md, self.motor_d, self._motor_slices, vts):
+                b.model.derivatives(b.pb, xb, d, vm[sl], fbus[sl], db, vt)
 
-    def _fbus(self, theta_new, theta_old, x):
-        if not self.n_motor:
-            return None
-        dth = np.angle(np.exp(1j * (theta_new - theta_old)))
-        f = 1.0 + dth / (OMEGA_B * self.dt)
-        return f
+    def _fbus(self, theta_new, theta_old):
+        """Bus frequency (pu) seen by the motors from the angle change over one step."""
+        dth = theta_new - theta_old
+        if not np.abs(dth).max() <= np.pi:
+            dth -= _TWO_PI * np.rint(dth / _TWO_PI)      # wrap to [-pi, pi]
+        return 1.0 + dth / (OMEGA_B * self.dt)
 
     def _step(self) -> None:
+        """One modified-Euler step of every scenario (see the module docstring)."""
         x, dt = self.x, self.dt
-        xp, f0, f1, prev = (self._buf[k] for k in ("xp", "f0", "f1", "prev"))
+        xp, f0, f1, xn = (self._buf[k] for k in ("xp", "f0", "f1", "prev"))
+        vx, vxp, vf0, vf1 = (self._views[k] for k in ("x", "xp", "f0", "f1"))
         self._set_topology(self.k)
-        prev[...] = x
-        v0 = self._solve(x)
+        if self.n_motor:
+            self._refresh_motor_weights()
+        v0 = self._solve(vx)
         fb0 = None
         if self.n_motor:
-            th0 = np.angle(v0[self._mport])
-            fb0 = self._fbus(th0, self._theta0, x)
+            v0m = v0[self._mport_s]
+            th0 = np.arctan2(v0m.imag, v0m.real)          # np.angle, without its Python wrapper
+            fb0 = self._fbus(th0, self._theta0)
             if self._switched:
-                fm = np.concatenate([b.view(x)[1] for b in self._blocks_mot], axis=0)
+                fm = np.concatenate([xb[1] for xb in vx[3]], axis=0)
                 fb0 = np.where(self._changed, fm, fb0)
-        self._rhs(x, v0, fb0, f0)
+        self._rhs(vx, v0, self._vnl, fb0, vf0)
         np.multiply(f0, dt, out=xp)
         xp += x
-        v1 = self._solve(xp)
-        fb1 = self._fbus(np.angle(v1[self._mport]), th0, xp) if self.n_motor else None
-        self._rhs(xp, v1, fb1, f1)
+        v1 = self._solve(vxp)
+        if self.n_motor:
+            v1m = v1[self._mport_s]
+            fb1 = self._fbus(np.arctan2(v1m.imag, v1m.real), th0)
+        else:
+            fb1 = None
+        self._rhs(vxp, v1, self._vnl, fb1, vf1)
         f0 += f1
         f0 *= 0.5 * dt
-        x += f0
+        np.add(x, f0, out=xn)               # the new state goes to the spare buffer: the
+        self.x, self._buf["prev"] = xn, x   # old one stays intact for _freeze_diverged
+        self._views["x"], self._views["prev"] = self._views["prev"], vx
+        prev, x = x, xn
         self.k += 1
         if self.n_motor:
-            vm1 = np.abs(v1[self._mport])
-            for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices):
-                b.model.update_discrete(b.p, b.view(x), d, vm1[sl], dt)
+            vm1 = np.abs(v1m)
+            for b, xb, d, sl in zip(self._blocks_mot, self._views["x"][3], self.motor_d, self._motor_slices):
+                b.model.update_discrete(b.pb, xb, d, vm1[sl], dt)
             self._theta0 = th0
+        # divergence: the cheap whole-batch test (a finite sum means every entry is finite)
+        # settles the common case; the per-scenario test runs only when it fails
+        if self._any_diverged or not (np.abs(v1).max() <= 5.0 and np.isfinite(x.reshape(-1) @ self._ones_x)):
+            v1 = self._freeze_diverged(x, v1, prev)
+        self.v = v1
+        if self._trace is not None:
+            self._record_step(x, v1)
+
+    def _freeze_diverged(self, x, v1, prev):
+        """Flag scenarios whose state is non-finite or |V| > 5 pu; restore their last state."""
         bad = ~np.all(np.isfinite(x), axis=0) | ~np.all(np.isfinite(v1), axis=0) | np.any(np.abs(v1) > 5.0, axis=0)
         new_bad = bad & ~self.diverged
         if np.any(new_bad):
             self.diverged_at[new_bad] = self.t
             self.diverged |= new_bad
-        if np.any(self.diverged):
+        self._any_diverged = bool(np.any(self.diverged))
+        if self._any_diverged:
             x[:, self.diverged] = prev[:, self.diverged]
             v1 = np.where(self.diverged, self.v, v1)
             if self._vnl is not None:
                 self._vnl = np.where(self.diverged, np.nan_to_num(self._vnl), self._vnl)
-        self.v = v1
-        if self._trace is not None:
-            self._record_step(x, v1)
+        return v1
 
     def _record_step(self, x, v):
         tr = self._trace

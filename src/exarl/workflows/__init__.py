@@ -25,14 +25,24 @@ class Workflow(Protocol):
 
 
 def combine(partials: Sequence[Partial], size: int, obs_dim: int) -> Results:
-    """Results in candidate order from partial results; the stats merge in candidate order."""
+    """Results in candidate order from partial results, however the candidates were split.
+
+    The per-candidate observation sums are laid out in candidate order and reduced once, so
+    the statistics are bit-identical for any split (any number of actors, any task size).
+    Candidates with a non-finite return or observation sum feed no statistics. A candidate
+    no partial covers has return NaN.
+    """
     returns = np.full(size, np.nan)
     steps = np.zeros(size, dtype=np.int64)
-    stats = RunningStats.empty(obs_dim)
-    for part in sorted(partials, key=lambda p: int(p.indices[0]) if len(p.indices) else -1):
+    obs_sum = np.zeros((size, obs_dim))
+    obs_sq = np.zeros((size, obs_dim))
+    for part in partials:
         returns[part.indices] = part.returns
         steps[part.indices] = part.steps
-        stats = stats.merge(part.obs_stats)
+        obs_sum[part.indices] = part.obs_sum
+        obs_sq[part.indices] = part.obs_sq
+    keep = np.isfinite(returns) & np.isfinite(obs_sum).all(axis=1) & np.isfinite(obs_sq).all(axis=1)
+    stats = RunningStats.from_sums(float(steps[keep].sum()), obs_sum[keep].sum(axis=0), obs_sq[keep].sum(axis=0))
     return Results(returns, steps, stats)
 
 

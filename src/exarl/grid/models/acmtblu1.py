@@ -90,30 +90,41 @@ PARAMS = (
 
 
 def _power(base, expo, flag, mask):
-    """``base ** expo`` where ``mask`` (0 elsewhere); cheap paths for exponents 1 and 2."""
+    """``base ** expo`` where ``mask`` (0 elsewhere); ``base`` is 0 outside ``mask``.
+
+    Cheap paths: exponent 1 or 2, and any positive exponent (then ``0 ** expo = 0`` and
+    the mask is not needed); ``mask`` is a callable, evaluated only for the general case.
+    """
     if flag == 1:
-        return np.where(mask, base, 0.0)
+        return base
     if flag == 2:
-        return np.where(mask, base * base, 0.0)
+        return base * base
+    if flag == 3:
+        return np.power(base, expo)
     out = np.zeros(base.shape)
-    np.power(base, expo, out=out, where=mask)
+    np.power(base, expo, out=out, where=mask())
     return out
 
 
 def _running_curve(p, v):
-    """Voltage terms of the running curves (P, Q) without P0/Q0, for v (n, B)."""
+    """Voltage terms of the running curves (P, Q) without P0/Q0, for v (n, B).
+
+    Below Vbrk only the ``*2`` terms are non-zero, above it only the ``*1`` terms; each
+    side is skipped when no unit is on it (its terms are then exactly 0).
+    """
     vb = p["Vbrk_a"]
-    hi = v >= vb
-    lo = ~hi
-    up = np.maximum(v - vb, 0.0)
-    dn = np.maximum(vb - v, 0.0)
     fl = p["_flags"]
-    dp = p["Kp2"] * _power(dn, p["Np2"], fl["Np2"], lo)
-    if fl["Kp1"]:
-        dp += p["Kp1"] * _power(up, p["Np1"], fl["Np1"], hi)
-    dq = p["Kq2"] * _power(dn, p["Nq2"], fl["Nq2"], lo)
-    if fl["Kq1"]:
-        dq += p["Kq1"] * _power(up, p["Nq1"], fl["Nq1"], hi)
+    dp = dq = 0.0
+    dn = np.maximum(vb - v, 0.0)
+    if dn.any():
+        dp = p["Kp2"] * _power(dn, p["Np2"], fl["Np2"], lambda: v < vb)
+        dq = p["Kq2"] * _power(dn, p["Nq2"], fl["Nq2"], lambda: v < vb)
+    if fl["Kp1"] or fl["Kq1"]:
+        up = np.maximum(v - vb, 0.0)
+        if fl["Kp1"]:
+            dp = dp + p["Kp1"] * _power(up, p["Np1"], fl["Np1"], lambda: v >= vb)
+        if fl["Kq1"]:
+            dq = dq + p["Kq1"] * _power(up, p["Nq1"], fl["Nq1"], lambda: v >= vb)
     return dp, dq
 
 
@@ -121,7 +132,7 @@ def _flags(p):
     f = {}
     for k in ("Np1", "Nq1", "Np2", "Nq2"):
         e = p[k]
-        f[k] = 1 if np.all(e == 1) else (2 if np.all(e == 2) else 0)
+        f[k] = 1 if np.all(e == 1) else (2 if np.all(e == 2) else (3 if np.all(e > 0) else 0))
     f["Kp1"] = bool(np.any(p["Kp1"] != 0))
     f["Kq1"] = bool(np.any(p["Kq1"] != 0))
     return f
@@ -159,6 +170,8 @@ def init(p, s0, v0, base_mva, where):
     p["P0"] = pinit - dp
     p["Q0"] = qinit - dq
     p["Ystall"] = 1.0 / (p["Rstall"] + 1j * p["Xstall"])
+    p["_ystall2"] = np.abs(p["Ystall"]) ** 2
+    p["_frst_on"] = p["Frst"] > 0
     for i in range(v0.shape[0]):
         if pmw[i, 0] <= 0:
             problems.append(f"{where[i]}: motor power {pmw[i, 0]:g} MW must be > 0")
@@ -177,14 +190,29 @@ def init(p, s0, v0, base_mva, where):
     return x, d
 
 
-def running_admittance(p, v, fm):
-    """Admittance of one *running* unit on its running curve (motor base), (n, B) complex."""
+def voltage_terms(p, v):
+    """The parts of the running admittance that depend on the voltage alone, for v (n, B):
+    ``(P0 + dP(v), Q0 + dQ(v), max(v, 1e-6)^2)``; see :func:`running_admittance`."""
     dp, dq = _running_curve(p, v)
-    df = fm - 1.0
-    pr = (p["P0"] + dp) * (1.0 + p["CmpKpf"] * df)
-    qr = (p["Q0"] + dq) * (1.0 + p["CmpKqf"] * df)
     vs = np.maximum(v, 1e-6)
-    return (pr - 1j * qr) / (vs * vs)
+    vs *= vs
+    return p["P0"] + dp, p["Q0"] + dq, vs
+
+
+def running_admittance(p, v, fm, vt=None):
+    """Admittance of one *running* unit on its running curve (motor base), (n, B) complex.
+
+    ``vt`` may give :func:`voltage_terms` of ``v`` when the caller already has them.
+    """
+    pv, qv, vs = voltage_terms(p, v) if vt is None else vt
+    df = fm - 1.0
+    pr = pv * (1.0 + p["CmpKpf"] * df)
+    qr = qv * (1.0 + p["CmpKqf"] * df)
+    y = np.empty(v.shape, complex)             # (pr - j qr) / vs^2, built in place
+    np.divide(pr, vs, out=y.real)
+    np.divide(qr, vs, out=y.imag)
+    np.negative(y.imag, out=y.imag)
+    return y
 
 
 def part_admittances(p, d, v, fm):
@@ -196,72 +224,106 @@ def part_admittances(p, d, v, fm):
     return ya, yb
 
 
+def weights(p, d, fonline):
+    """The factors of the motor admittance that change only with the discrete state and
+    the shedding: ``(s_run, s_tot)``, each (n, B), system base per unit admittance.
+
+    ``s_tot`` weighs every connected unit, ``s_run`` those of them that run; see
+    :func:`admittance_w`. ``fonline`` is the fraction of the motor not shed (n, B).
+    """
+    scale = p["mscale"] * fonline * d["kuv"] * d["kcon"]
+    wa = (1.0 - p["Frst"]) * d["fthA"]
+    wb = p["Frst"] * d["fthB"]
+    s_run = scale * (wa * (d["runA"] > 0.5) + wb * (d["runB"] > 0.5))
+    s_tot = scale * (wa + wb)
+    return s_run, s_tot
+
+
+def admittance_w(p, w, v, fm, vt=None):
+    """Total equivalent admittance of the motor (pu system base), (n, B) complex, from the
+    :func:`weights` ``w``: running units on the running curve, the others (and every unit
+    below Vstall) the stall impedance. The injection is ``-Y V``. ``vt``: as in
+    :func:`running_admittance`."""
+    s_run, s_tot = w
+    s_ok = s_run * (v >= p["Vstall_a"])
+    return s_ok * running_admittance(p, v, fm, vt) + (s_tot - s_ok) * p["Ystall"]
+
+
 def admittance(p, d, v, fm, fonline):
     """Total equivalent admittance of the motor (pu system base), (n, B) complex.
 
     ``fonline`` is the fraction of the motor not shed (n, B). The injection is ``-Y V``.
     """
-    yrun = running_admittance(p, v, fm)
-    ok = v >= p["Vstall_a"]
-    frst = p["Frst"]
-    wa = (1.0 - frst) * d["fthA"]
-    wb = frst * d["fthB"]
-    ra = ok & (d["runA"] > 0.5)
-    rb = ok & (d["runB"] > 0.5)
-    w_run = wa * ra + wb * rb
-    w_stall = (wa + wb) - w_run
-    scale = p["mscale"] * fonline * d["kuv"] * d["kcon"]
-    return scale * (w_run * yrun + w_stall * p["Ystall"])
+    return admittance_w(p, weights(p, d, fonline), v, fm)
 
 
-def derivatives(p, x, d, v, fbus, dx):
-    """Fill ``dx`` (4, n, B): voltage/frequency measurement lags and the thermal states."""
+def derivatives(p, x, d, v, fbus, dx, vt=None):
+    """Fill ``dx`` (4, n, B): voltage/frequency measurement lags and the thermal states.
+
+    ``vt``: as in :func:`running_admittance`.
+    """
     vm, fm, tha, thb = x
-    dx[0] = (v - vm) / p["Tv"]
-    dx[1] = (fbus - fm) / p["Tf"]
-    ya, yb = part_admittances(p, d, v, fm)
-    ia2 = np.abs(ya) ** 2 * v * v
-    ib2 = np.abs(yb) ** 2 * v * v
-    dx[2] = (ia2 * p["Rstall"] - tha) / p["Tth"]
-    dx[3] = (ib2 * p["Rstall"] - thb) / p["Tth"]
+    np.subtract(v, vm, out=dx[0])
+    dx[0] /= p["Tv"]
+    np.subtract(fbus, fm, out=dx[1])
+    dx[1] /= p["Tf"]
+    # thermal input I^2 Rstall with I = |Y| V of the unit's branch (running or stalled)
+    ok = v >= p["Vstall_a"]
+    y2run = np.abs(running_admittance(p, v, fm, vt)) ** 2
+    for run, th, out in ((d["runA"], tha, dx[2]), (d["runB"], thb, dx[3])):
+        i2 = np.where(ok & (run > 0.5), y2run, p["_ystall2"]) * v * v
+        np.multiply(i2, p["Rstall"], out=out)
+        out -= th
+        out /= p["Tth"]
 
 
 def update_discrete(p, x, d, v, dt):
     """Advance timers, stall/restart, thermal trip, contactor and UV relay by one step.
 
     ``v`` is the terminal voltage magnitude at the end of the step (n, B); ``d`` is
-    updated in place. Each block is skipped when nothing can change (the common case).
+    updated in place. Each block is skipped when nothing can change (the common case);
+    the tests for that are made together, with one reduction.
     """
-    vm = x[0]
-    low = v < p["Vstall_a"]
-    any_low = bool(low.any())
+    vm, tha, thb = x[0], x[2], x[3]
+    tsta, tstb, rb, kcon, kmin = d["tstA"], d["tstB"], d["runB"], d["kcon"], d["kmin"]
+    th1 = p["Th1t"]
+    c = np.empty((8,) + v.shape, bool)
+    low, hot_a, hot_b = c[0], c[4], c[5]
+    np.less(v, p["Vstall_a"], out=low)
+    np.not_equal(tsta, 0.0, out=c[1])
+    np.not_equal(tstb, 0.0, out=c[2])
+    np.less(rb, 0.5, out=c[3])
+    np.greater(tha, th1, out=hot_a)
+    np.greater(thb, th1, out=hot_b)
+    np.less(vm, p["Vc1off"], out=c[6])
+    np.less(kcon, 1.0, out=c[7])
+    any_low, live_a, live_b, stalled_b, any_hot_a, any_hot_b, c_low, c_open = c.reshape(8, -1).any(axis=1).tolist()
     # stall (each part separately; identical while both run)
-    for part in ("A", "B"):
-        run, tst = d["run" + part], d["tst" + part]
-        if any_low or tst.any():
+    for run, tst, live in ((d["runA"], tsta, live_a), (rb, tstb, live_b)):
+        if any_low or live:
             tst[...] = np.where((run > 0.5) & low, tst + dt, 0.0)
             run[tst > p["Tstall"]] = 0.0
+    if any_low or live_b:
+        stalled_b = bool((rb < 0.5).any())
     # restart of part B
-    rb = d["runB"]
-    if p["_frst"] and (rb < 0.5).any():
-        can = (p["Frst"] > 0) & (rb < 0.5) & (v > p["Vrst"])
-        d["trst"][...] = np.where(can, d["trst"] + dt, 0.0)
-        restart = d["trst"] > p["Trestart"]
-        rb[restart] = 1.0
-        d["tstB"][restart] = 0.0
-        d["trst"][restart] = 0.0
+    if p["_frst"] and stalled_b:
+        trst = d["trst"]
+        can = p["_frst_on"] & (rb < 0.5) & (v > p["Vrst"])
+        trst[...] = np.where(can, trst + dt, 0.0)
+        restart = trst > p["Trestart"]
+        if restart.any():
+            rb[restart] = 1.0
+            tstb[restart] = 0.0
+            trst[restart] = 0.0
     # thermal relay
     if p["_thermal"]:
-        th1, th2 = p["Th1t"], p["Th2t"]
-        for part, th in (("A", x[2]), ("B", x[3])):
-            hot = th > th1
-            if hot.any():
+        th2 = p["Th2t"]
+        for th, hot, any_hot, fth in ((tha, hot_a, any_hot_a, d["fthA"]), (thb, hot_b, any_hot_b, d["fthB"])):
+            if any_hot:
                 f = np.minimum(np.maximum((th2 - th) / p["_thspan"], 0.0), 1.0)
-                fth = d["fth" + part]
                 fth[...] = np.where(hot & p["_thon"], np.minimum(fth, f), fth)
     # contactor
-    kcon, kmin = d["kcon"], d["kmin"]
-    if (vm < p["Vc1off"]).any() or (kcon < 1.0).any():
+    if c_low or c_open:
         c1off, c2off, c1on, c2on = p["Vc1off"], p["Vc2off"], p["Vc1on"], p["Vc2on"]
         band_off = np.where(c1off > c2off, c1off - c2off, 1.0)
         trip = np.where(c1off > c2off, np.clip((c1off - vm) / band_off, 0.0, 1.0), (vm < c2off) * 1.0)

@@ -90,40 +90,49 @@ def efd(p, x):
 
 
 def _pick(flag, mask, a, b):
+    """``a`` where the block is present, ``b`` where it is algebraic; ``a``/``b`` are
+    callables, evaluated only when their value is used."""
     if flag == "all":
-        return a
+        return a()
     if flag == "none":
-        return b
-    return np.where(mask, a, b)
+        return b()
+    return np.where(mask, a(), b())
 
 
 def derivatives(p, x, vt, dx):
     """Fill ``dx`` (5, n, B) for terminal voltage magnitude ``vt`` (n, B)."""
     vm, vll, vr, e, xf = x
-    tr_on, tb_on, ta_on = p["TR"] > 0, p["TB"] > 0, p["TA"] > 0
     if p["_TR"] == "none":
         vmeas = vt
         dx[0] = 0.0
     else:
-        vmeas = _pick(p["_TR"], tr_on, vm, vt)
-        dx[0] = _pick(p["_TR"], tr_on, (vt - vm) / p["_TRs"], 0.0)
+        tr_on = p["TR"] > 0
+        vmeas = _pick(p["_TR"], tr_on, lambda: vm, lambda: vt)
+        dx[0] = _pick(p["_TR"], tr_on, lambda: (vt - vm) / p["_TRs"], lambda: 0.0)
     fb = p["_kftf"] * e - xf
     u = p["Vref"] - vmeas - fb
     if p["_TB"] == "none":
         y = u
         dx[1] = 0.0
     else:
-        y = _pick(p["_TB"], tb_on, u * p["_tctb"] + vll, u)
-        dx[1] = _pick(p["_TB"], tb_on, (u * (1.0 - p["_tctb"]) - vll) / p["_TBs"], 0.0)
+        tb_on = p["TB"] > 0
+        y = _pick(p["_TB"], tb_on, lambda: u * p["_tctb"] + vll, lambda: u)
+        dx[1] = _pick(p["_TB"], tb_on, lambda: (u * (1.0 - p["_tctb"]) - vll) / p["_TBs"], lambda: 0.0)
     vrmax, vrmin = p["VRMAX"], p["VRMIN"]
     if p["_TA"] == "none":
         dx[2] = 0.0
         vr_eff = np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax)
     else:
-        dvr = (p["KA"] * y - vr) / p["_TAs"]
-        dvr[((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0))] = 0.0
-        dx[2] = _pick(p["_TA"], ta_on, dvr, 0.0)
-        vr_eff = _pick(p["_TA"], ta_on, np.minimum(np.maximum(vr, vrmin), vrmax),
-                       np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
-    dx[3] = (vr_eff - (p["KE"] + _sat(p, e)) * e) / p["TE"]
-    dx[4] = fb / p["TF1"]
+        ta_on = p["TA"] > 0
+        dvr = dx[2] if p["_TA"] == "all" else np.empty_like(vr)
+        np.subtract(p["KA"] * y, vr, out=dvr)
+        dvr /= p["_TAs"]
+        dvr[((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0))] = 0.0   # non-windup limits
+        if p["_TA"] != "all":
+            dx[2] = np.where(ta_on, dvr, 0.0)
+        vr_eff = _pick(p["_TA"], ta_on, lambda: np.minimum(np.maximum(vr, vrmin), vrmax),
+                       lambda: np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
+    field = p["KE"] * e if not p["_has_sat"] else (p["KE"] + _sat(p, e)) * e
+    np.subtract(vr_eff, field, out=dx[3])
+    dx[3] /= p["TE"]
+    np.divide(fb, p["TF1"], out=dx[4])

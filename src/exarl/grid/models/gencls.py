@@ -6,10 +6,13 @@ Equations (machine MVA base; ``omega`` is the speed *deviation*, pu)::
     I   = (E' - V) / (Ra + j X'd)         (terminal current, network frame)
     Pe  = Re(E' conj(I))
     d delta / dt = omega_b * omega
-    d omega / dt = ((Pm - D omega) / (1 + omega) - Pe) / (2 H)
+    d omega / dt = ((Pm - D omega) / (1 + k omega) - Pe) / (2 H)
 
 The dyr record has only H and D; ``Ra`` and ``X'd`` come from the generator's source
 impedance ZSORCE in the raw file (PSS/E convention), passed in as ``ra``/``xs``.
+``k = speed_effects``: 1 (default, PSS/E) turns the mechanical power and the damping
+power into torques by dividing by the speed; 0 takes them as torques directly, as ANDES
+does (``M d omega/dt = tm - te - D (omega - 1)``); see :mod:`exarl.grid.models.genrou`.
 Reference: PSS/E Model Library, GENCLS; GridPACK ``classical.cpp`` (same equations).
 """
 
@@ -29,6 +32,7 @@ PARAMS = (
     Param("D", 0.0, "pu", "damping (machine base, per pu speed)", "nonnegative"),
     Param("ra", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative"),
     Param("xs", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
+    Param("speed_effects", 1.0, "-", "1: Tm = Pm/speed (PSS/E); 0: Tm = Pm (ANDES)", "fraction"),
 )
 
 
@@ -73,5 +77,5 @@ def derivatives(p, x, v, efd, pm, dx, work=None):
     te = np.real(e * np.conj(i))
     w = x[1]
     dx[0] = OMEGA_B * w
-    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) / (2.0 * p["H"])
+    dx[1] = ((pm - p["D"] * w) / (1.0 + p["speed_effects"] * w) - te) / (2.0 * p["H"])
     return te

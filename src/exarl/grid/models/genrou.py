@@ -3,7 +3,7 @@
 States (machine base; ``omega`` = speed deviation): ``delta``, ``omega``, ``eqp`` (E'q),
 ``psikd``, ``phi1q`` (= -E'd) and ``phi2q`` (= -psi_kq). With ``X''q = X''d`` the stator
 is a Norton source ``(E'' - V)/(Ra + j X''d)``; in the rotor frame (real = q axis,
-imaginary = -d axis) ``E'' = (1 + omega)(psi''d + j psi''q) exp(j delta)`` with::
+imaginary = -d axis) ``E'' = (1 + k omega)(psi''d + j psi''q) exp(j delta)`` with::
 
     psi''d = eqp k1d + psikd k2d,   k1d = (X''d - Xl)/(X'd - Xl), k2d = (X'd - X''d)/(X'd - Xl)
     psi''q = phi1q k1q + phi2q k2q, k1q = (X''q - Xl)/(X'q - Xl), k2q = (X'q - X''q)/(X'q - Xl)
@@ -12,9 +12,21 @@ imaginary = -d axis) ``E'' = (1 + omega)(psi''d + j psi''q) exp(j delta)`` with:
     T''do d psikd/dt = eqp - psikd - (X'd - Xl) Id
     T'qo  d phi1q/dt = -[phi1q + (Xq - X'q)(Iq + k3q (phi1q - phi2q - (X'q - Xl) Iq)) + Se psi''q (Xq - Xl)/(Xd - Xl)]
     T''qo d phi2q/dt = phi1q - phi2q - (X'q - Xl) Iq
-    d delta/dt = omega_b omega;  d omega/dt = ((Pm - D omega)/(1 + omega) - Te)/(2H),  Te = psi''d Iq - psi''q Id
+    d delta/dt = omega_b omega;  d omega/dt = ((Pm - D omega)/(1 + k omega) - Te)/(2H),  Te = psi''d Iq - psi''q Id
 
 with ``k3 = (X' - X'')/(X' - Xl)^2``. The q axis mirrors the d axis (no field winding).
+Saturation: ``Se(x) = B (x - A)^2 / x`` (PSS/E quadratic; ANDES's GENROU uses the same
+fit, ``ExcQuadSat(1.0, S10, 1.2, S12)``), on the air-gap flux ``|psi''|``, d axis
+``Se psi''d``, q axis ``Se psi''q (Xq - Xl)/(Xd - Xl)``.
+
+``k = speed_effects``: 1 (default) is PSS/E's GENROU -- the stator voltage is speed
+times flux and the governor's mechanical *power* is divided by the speed. 0 neglects
+both, as ANDES does (its ``Flux0`` stator, ``psi'' = V + Z I``, and the governor output
+taken as torque). ``Pm/(1 + omega)`` alone is a speed damping of about ``Pm`` pu
+(machine base); on the 39-bus case it and the speed voltage each account for about half
+of the difference, a better-damped 0.6 Hz swing of the machines against the large
+GENCLS at bus 39 -- up to ~6 deg of rotor angle in 8 s
+(``tests/grid/test_andes_reference.py``, ``benchmarks/andes_compare.py``).
 References: PSS/E Model Library (GENROU); ANDES ``andes/models/synchronous/genrou.py``.
 """
 
@@ -45,6 +57,7 @@ PARAMS = (
     Param("S10", 0.0, "pu", "saturation at 1.0 pu flux", "nonnegative"),
     Param("S12", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
     Param("ra", 0.0, "pu", "armature resistance (raw ZSORCE real part)", "nonnegative"),
+    Param("speed_effects", 1.0, "-", "1: E'' = speed x flux and Tm = Pm/speed (PSS/E); 0: neither (ANDES)", "fraction"),
 )
 
 
@@ -68,6 +81,7 @@ def prepare(p):
     p["_kq"] = (xq - xl) / (xd - xl)
     p["_y"] = admittance(p)
     p["_inv2h"] = 0.5 / p["H"]
+    p["_kw"] = p["speed_effects"]
     p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
     p["_has_sat"] = bool(np.any(p["_satB"] > 0))
 
@@ -105,7 +119,7 @@ def source(p, x, work=None):
     rot = np.exp(1j * x[0])
     if work is not None:
         work["rot"] = rot
-    return (1.0 + x[1]) * (psid + 1j * psiq) * rot
+    return (1.0 + p["_kw"] * x[1]) * (psid + 1j * psiq) * rot
 
 
 def derivatives(p, x, v, efd, pm, dx, work=None):
@@ -114,14 +128,15 @@ def derivatives(p, x, v, efd, pm, dx, work=None):
     psid = eqp * p["_k1d"] + psikd * p["_k2d"]
     psiq = phi1 * p["_k1q"] + phi2 * p["_k2q"]
     rot = work["rot"] if work is not None and "rot" in work else np.exp(1j * delta)
-    ir = ((1.0 + w) * (psid + 1j * psiq) - v * np.conj(rot)) * p["_y"]
+    speed = 1.0 + p["_kw"] * w
+    ir = (speed * (psid + 1j * psiq) - v * np.conj(rot)) * p["_y"]
     iq, id_ = ir.real, -ir.imag
     te = psid * iq - psiq * id_
     se = _sat(p, psid, psiq)
     kd = eqp - psikd - (xdp - xl) * id_
     kq = phi1 - phi2 - (xqp - xl) * iq
     np.multiply(w, OMEGA_B, out=dx[0])
-    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) * p["_inv2h"]
+    dx[1] = ((pm - p["D"] * w) / speed - te) * p["_inv2h"]
     dx[2] = (efd - (eqp + (xd - xdp) * (id_ + p["_k3d"] * kd) + se * psid)) / p["Td10"]
     dx[3] = kd / p["Td20"]
     dx[4] = -(phi1 + (xq - xqp) * (iq + p["_k3q"] * kq) + se * psiq * p["_kq"]) / p["Tq10"]

@@ -71,6 +71,8 @@ def prepare(p):
     p["_k3"] = (xp - xpp) / (xp - xl) ** 2
     p["_y"] = admittance(p)
     p["_inv2h"] = 0.5 / p["H"]
+    p["_xpl"], p["_xdp"], p["_xqpp"] = xp - xl, xd - xp, xq - xpp
+    p["_has_d"] = bool(np.any(p["D"] != 0))
     p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
     p["_has_sat"] = bool(np.any(p["_satB"] > 0))
 
@@ -105,36 +107,56 @@ def init(p, v, s):
     return x, efd, pm
 
 
+def _rotation(delta):
+    """``exp(j delta)`` (n, B) complex, as cos + j sin (numpy's complex exp costs more)."""
+    rot = np.empty(delta.shape, complex)
+    np.cos(delta, out=rot.real)
+    np.sin(delta, out=rot.imag)
+    return rot
+
+
 def source(p, x, work=None):
     """Internal voltage E'' (n, B) complex, network frame.
 
-    If ``work`` (a dict) is given, the rotation ``exp(j delta)`` is left in it for the
-    :func:`derivatives` call on the same state.
+    If ``work`` (a dict) is given, ``psi''d``, ``1 + omega``, the rotor-frame E'' (``er``)
+    and the rotation ``exp(j delta)`` are left in it for :func:`derivatives` on the same state.
     """
     psidpp = x[2] * p["_k1"] + x[3] * p["_k2"]
-    rot = np.exp(1j * x[0])
+    rot = _rotation(x[0])
+    w1 = 1.0 + x[1]
+    er = w1 * (psidpp + 1j * x[4])
     if work is not None:
-        work["rot"] = rot
-    return (1.0 + x[1]) * (psidpp + 1j * x[4]) * rot
+        work["psidpp"], work["w1"], work["er"], work["rot"] = psidpp, w1, er, rot
+    return er * rot
 
 
 def derivatives(p, x, v, efd, pm, dx, work=None):
     """Fill ``dx`` (5, n, B) given terminal voltage ``v`` (n, B) complex; returns Te.
 
-    ``work`` may hold ``rot = exp(j delta)`` from :func:`source` on the same state.
+    ``work`` may hold ``psidpp``, ``w1``, ``er`` and ``rot`` from :func:`source` on the same state.
     """
-    xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
+    if "_xpl" not in p:
+        prepare(p)
     delta, w, eqp, psikd, psiqpp = x
-    psidpp = eqp * p["_k1"] + psikd * p["_k2"]
-    rot = work["rot"] if work is not None and "rot" in work else np.exp(1j * delta)
-    ir = ((1.0 + w) * (psidpp + 1j * psiqpp) - v * np.conj(rot)) * p["_y"]
+    if work is not None and "er" in work:
+        psidpp, w1, er, rot = work["psidpp"], work["w1"], work["er"], work["rot"]
+    else:
+        psidpp = eqp * p["_k1"] + psikd * p["_k2"]
+        w1 = 1.0 + w
+        er = w1 * (psidpp + 1j * psiqpp)
+        rot = _rotation(delta)
+    ir = (er - v * np.conj(rot)) * p["_y"]
     iq, id_ = ir.real, -ir.imag
     te = psidpp * iq - psiqpp * id_
-    kd = eqp - psikd - (xp - xl) * id_
-    ladifd = eqp * (1.0 + _sat(p, eqp)) + (xd - xp) * (id_ + p["_k3"] * kd)
+    kd = eqp - psikd - p["_xpl"] * id_
+    ladifd = p["_xdp"] * (id_ + p["_k3"] * kd)
+    ladifd += eqp * (1.0 + _sat(p, eqp)) if p["_has_sat"] else eqp
     np.multiply(w, OMEGA_B, out=dx[0])
-    dx[1] = ((pm - p["D"] * w) / (1.0 + w) - te) * p["_inv2h"]
-    dx[2] = (efd - ladifd) / p["Td10"]
-    dx[3] = kd / p["Td20"]
-    dx[4] = (-psiqpp - (xq - xpp) * iq) / p["Tq20"]
+    acc = (pm - p["D"] * w if p["_has_d"] else pm) / w1      # D = 0: skip the damping term
+    acc -= te
+    np.multiply(acc, p["_inv2h"], out=dx[1])
+    np.subtract(efd, ladifd, out=dx[2])
+    dx[2] /= p["Td10"]
+    np.divide(kd, p["Td20"], out=dx[3])
+    np.divide(-psiqpp - p["_xqpp"] * iq, p["Tq20"], out=dx[4])
     return te

@@ -146,9 +146,9 @@ def derivatives(p, x, omega, dx):
         y = np.where(p["T1"] > 0, kw * p["_t2t1"] + x[0], kw)
         dx[0] = np.where(p["T1"] > 0, (kw * (1.0 - p["_t2t1"]) - x[0]) / p["_T1s"], 0.0)
     gv, x4, x5, x6, _ = _lag_chain(p, x)
-    rate = np.minimum(np.maximum((p["P0"] - y - gv) / p["T3"], p["UC"]), p["UO"])
-    rate[((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0))] = 0.0
-    dx[1] = rate
+    rate = dx[1]
+    np.minimum(np.maximum((p["P0"] - y - gv) / p["T3"], p["UC"]), p["UO"], out=rate)
+    rate[((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0))] = 0.0   # non-windup
     _dlag(p, "T4", dx[2], x[2], gv)
     _dlag(p, "T5", dx[3], x[3], x4)
     _dlag(p, "T6", dx[4], x[4], x5)

@@ -1,0 +1,197 @@
+"""Speed-up of the sync, async and rma workflows vs the number of actors (paper Figure 4).
+
+Every point is one ``exarl train -n P`` run (P = actors for sync, actors + 1 learner for async
+and rma); its throughput is env steps per second over the iterations after the first (warm-up),
+taken from the run's metrics.csv (rollout + update time; evaluation excluded). Speed-ups are
+ratios against the 1-actor run of the same sweep (sync with 1 rank is the serial algorithm).
+
+Workloads:
+
+* ``fixed``    exarl/Latency-v0, 1 ms sleep per step, 200 steps every episode;
+* ``variable`` the same with lengths 20..200 drawn per episode (10x spread): stragglers;
+* ``lunar``    LunarLanderContinuous-v3 (CPU-bound), P = 1, 2 actors only;
+* ``overhead`` step_ms = 0 and one-step episodes at 16 ranks, N = 32: the framework's own cost
+  per iteration (median).
+
+Targets: sync >= 0.9 P up to 16 actors on ``fixed``; async on ``variable`` >= 1.3 x sync
+throughput at 16 actors; rma within 10 % of async; overhead <= 5 ms / iteration at 16 ranks;
+lunar at 2 actors >= 1.7 x 1 actor.
+
+Run ``python benchmarks/scaling.py`` (about 10 minutes on 2 cores; ``--quick`` for a smoke run).
+Writes benchmarks/results/scaling.{csv,md,png}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+RESULTS = Path(__file__).parent / "results"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def latency(lengths: tuple[int, int], step_ms: float = 1.0) -> list[str]:
+    lo, hi = lengths
+    return ["--env", "exarl/Latency-v0", "--set", f"env.kwargs={{step_ms={step_ms},min_length={lo},max_length={hi}}}"]
+
+
+WORKLOADS = {
+    "fixed": latency((200, 200)),
+    "variable": latency((20, 200)),
+    "lunar": ["--env", "LunarLanderContinuous-v3"],
+}
+
+
+def run(args: list[str], procs: int, out: Path) -> list[dict]:
+    """One training run; its metrics rows."""
+    cmd = [sys.executable, "-m", "exarl.cli", "train", *args, "--out", str(out), "--quiet", "-n", str(procs)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
+    with open(out / "metrics.csv", newline="") as f:
+        return [{k: float(v) if v else None for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def throughput(rows: list[dict]) -> tuple[float, float]:
+    """(env steps / s, seconds / iteration) over the iterations after the first."""
+    timed = rows[1:]
+    steps = rows[-1]["env_steps"] - rows[0]["env_steps"]
+    seconds = sum(r["rollout_s"] + r["update_s"] for r in timed)
+    return steps / seconds, seconds / len(timed)
+
+
+def common(n_directions: int, iterations: int, seed: int = 0) -> list[str]:
+    return ["--set", "policy.kind=linear", "--set", f"agent.n_directions={n_directions}",
+            "--set", f"agent.top_directions={max(1, n_directions // 2)}", "--set", "train.eval_every=0",
+            "--set", "train.eval_episodes=1", "--set", f"train.checkpoint_every={iterations}",
+            "--iterations", str(iterations), "--seed", str(seed)]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--actors", type=int, nargs="+", default=[1, 2, 4, 8, 16])
+    parser.add_argument("--directions", type=int, default=16, help="N for the latency sweeps (2N candidates)")
+    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--staleness", type=int, default=1, help="max_staleness of the extra async/rma runs")
+    parser.add_argument("--quick", action="store_true", help="actors 1 2 4, 3 iterations, N = 8")
+    args = parser.parse_args()
+    if args.quick:
+        args.actors, args.iterations, args.directions = [1, 2, 4], 3, 8
+
+    # (workload, workflow label, workflow, staleness)
+    flavours = [("sync", "sync", 0), ("async", "async", 0), ("rma", "rma", 0),
+                (f"async s={args.staleness}", "async", args.staleness), (f"rma s={args.staleness}", "rma", args.staleness)]
+    records = []
+    with tempfile.TemporaryDirectory() as tmp:
+        def point(workload, label, workflow, s, actors, extra, n_dirs, iterations):
+            procs = actors if workflow == "sync" else actors + 1
+            flags = [*extra, *common(n_dirs, iterations), "--workflow", workflow]
+            if s:
+                flags += ["--set", f"train.max_staleness={s}"]
+            out = Path(tmp) / f"{workload}-{label.replace(' ', '').replace('=', '')}-{actors}"
+            rate, per_iter = throughput(run(flags, procs, out))
+            rec = {"workload": workload, "workflow": label, "actors": actors, "ranks": procs,
+                   "steps_per_s": rate, "s_per_iteration": per_iter}
+            records.append(rec)
+            print(f"{workload:9s} {label:9s} actors {actors:2d} ranks {procs:2d}: {rate:9.0f} steps/s, "
+                  f"{1000 * per_iter:8.1f} ms/iteration", flush=True)
+
+        for workload in ("fixed", "variable"):
+            for label, workflow, s in flavours:
+                if workload == "fixed" and s:
+                    continue
+                for actors in args.actors:
+                    point(workload, label, workflow, s, actors, WORKLOADS[workload], args.directions, args.iterations)
+        for label, workflow, s in flavours[:3]:
+            for actors in (1, 2):
+                point("lunar", label, workflow, s, actors, WORKLOADS["lunar"], 16, 8 if not args.quick else 3)
+        for label, workflow, s in flavours[:3]:
+            point("overhead", label, workflow, s, 16 if workflow == "sync" else 15,
+                  latency((1, 1), step_ms=0.0), 32, 40 if not args.quick else 10)
+
+    for rec in records:
+        same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]]
+        base = min(same, key=lambda r: r["actors"])
+        rec["speedup"] = rec["steps_per_s"] / base["steps_per_s"]
+    RESULTS.mkdir(exist_ok=True)
+    with open(RESULTS / "scaling.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, list(records[0]))
+        writer.writeheader()
+        writer.writerows(records)
+    report(records, max(args.actors), args.staleness)
+    plot(records)
+
+
+def _get(records, workload, workflow, actors):
+    return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == (workload, workflow, actors)), None)
+
+
+def report(records: list[dict], top: int, s: int) -> None:
+    lines = ["# Workflow scaling", "", "| workload | workflow | actors | ranks | steps/s | ms/iteration | speed-up |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for r in records:
+        lines.append(f"| {r['workload']} | {r['workflow']} | {r['actors']} | {r['ranks']} | {r['steps_per_s']:.0f} | "
+                     f"{1000 * r['s_per_iteration']:.1f} | {r['speedup']:.2f} |")
+    lines += ["", "## Targets", ""]
+    for actors in sorted({r["actors"] for r in records if r["workload"] == "fixed"}):
+        r = _get(records, "fixed", "sync", actors)
+        lines.append(f"- sync fixed, {actors} actors: speed-up {r['speedup']:.2f} = {r['speedup'] / actors:.2f} x P "
+                     f"(target >= 0.9 x P)")
+    sync_v = _get(records, "variable", "sync", top)
+    for label in ("async", f"async s={s}", "rma", f"rma s={s}"):
+        r = _get(records, "variable", label, top)
+        if r and sync_v:
+            lines.append(f"- variable, {top} actors: {label} / sync throughput = "
+                         f"{r['steps_per_s'] / sync_v['steps_per_s']:.2f} (target for async >= 1.3)")
+    for a, b in (("rma", "async"), (f"rma s={s}", f"async s={s}")):
+        ra, rb = _get(records, "variable", a, top), _get(records, "variable", b, top)
+        if ra and rb:
+            lines.append(f"- variable, {top} actors: {a} / {b} = {ra['steps_per_s'] / rb['steps_per_s']:.2f} "
+                         f"(target >= 0.9)")
+    for r in records:
+        if r["workload"] == "overhead":
+            lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = 32, zero-cost env: "
+                         f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5)")
+        if r["workload"] == "lunar" and r["actors"] == 2:
+            lines.append(f"- LunarLanderContinuous-v3, {r['workflow']}: 2 actors = {r['speedup']:.2f} x 1 actor "
+                         f"(target >= 1.7)")
+    (RESULTS / "scaling.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+def plot(records: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, workload in zip(axes, ("fixed", "variable")):
+        rows = [r for r in records if r["workload"] == workload]
+        top = max(r["actors"] for r in rows)
+        ax.plot([1, top], [1, top], "k:", label="ideal")
+        for label in dict.fromkeys(r["workflow"] for r in rows):
+            pts = sorted((r["actors"], r["steps_per_s"]) for r in rows if r["workflow"] == label)
+            base = next(r["steps_per_s"] for r in records if r["workload"] == workload and r["workflow"] == "sync"
+                        and r["actors"] == 1)
+            ax.plot([a for a, _ in pts], [t / base for _, t in pts], "o-", label=label)
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log", base=2)
+        ax.set_xlabel("actors (cores)")
+        ax.set_title({"fixed": "1 ms/step, 200 steps", "variable": "1 ms/step, 20..200 steps"}[workload])
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("speed-up vs 1 actor sync")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(RESULTS / "scaling.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()

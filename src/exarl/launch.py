@@ -1,0 +1,73 @@
+"""``exarl train ... -n P``: start the MPI job ourselves.
+
+The command re-executes itself as ``mpiexec -n P python -m mpi4py -m exarl.cli train ...`` with
+the same arguments minus ``-n``. Running under ``python -m mpi4py`` makes an exception on any
+rank abort the whole job instead of leaving the other ranks waiting forever.
+
+The ``mpiexec`` used is ``$EXARL_MPIEXEC`` if set, else the one on PATH (in a venv with the
+``mpich`` wheel: that wheel's Hydra). On a cluster, launch with the site's launcher instead
+(``srun exarl train ...``; see docs/mpi.md): exarl detects the ranks itself.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import signal
+import subprocess
+import sys
+
+from exarl.config import Config
+from exarl.errors import ConfigError
+from exarl.workflows.comm import check_launch
+
+
+KNOWN_CODES = (0, 1, 2, 130)
+"""Exit codes exarl itself returns (see exarl.cli)."""
+
+
+def strip_procs(argv: list[str]) -> list[str]:
+    """``argv`` without ``-n P`` / ``-nP`` / ``--procs P`` / ``--procs=P``."""
+    out, skip = [], False
+    for arg in argv:
+        if skip:
+            skip = False
+        elif arg in ("-n", "--procs"):
+            skip = True
+        elif arg.startswith("--procs=") or (arg.startswith("-n") and arg[2:].isdigit()):
+            continue
+        else:
+            out.append(arg)
+    return out
+
+
+def mpiexec_command(procs: int) -> list[str]:
+    """The launcher command line prefix; ConfigError naming what is missing."""
+    if importlib.util.find_spec("mpi4py") is None:
+        raise ConfigError(f"-n {procs} needs MPI, but mpi4py is not installed: pip install 'exarl[mpi]' "
+                          "(or, on a cluster, mpi4py built against the site's MPI; see docs/mpi.md)")
+    launcher = os.environ.get("EXARL_MPIEXEC") or shutil.which("mpiexec")
+    if not launcher:
+        raise ConfigError(f"-n {procs} needs MPI, but no mpiexec was found on PATH (set EXARL_MPIEXEC, or "
+                          "pip install mpich; see docs/mpi.md)")
+    return [*launcher.split(), "-n", str(procs)]
+
+
+def launch(config: Config, procs: int, argv: list[str]) -> int:
+    """Run ``exarl`` with ``argv`` (minus ``-n``) on ``procs`` ranks; returns the job's exit code."""
+    check_launch(config, procs)
+    cmd = mpiexec_command(procs) + [sys.executable, "-m", "mpi4py", "-m", "exarl.cli", *strip_procs(argv)]
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the ranks; rank 0 checkpoints
+    try:
+        code = subprocess.call(cmd)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if code < 0:
+        print(f"exarl: error: the MPI job was killed by signal {-code}; the run directory keeps its last "
+              "checkpoint: continue with exarl train --resume RUN_DIR", file=sys.stderr)
+        return 128 - code
+    if code not in KNOWN_CODES:  # not exarl's own exit: a rank was killed or crashed, MPI ended the job
+        print(f"exarl: error: an MPI process died (mpiexec exit code {code}); the run directory keeps its last "
+              "checkpoint: continue with exarl train --resume RUN_DIR", file=sys.stderr)
+    return code

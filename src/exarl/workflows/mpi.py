@@ -1,0 +1,83 @@
+"""Start a workflow on every rank of an MPI job.
+
+``start(config, world)`` is called on every rank with the same config. On world rank 0 it
+returns the Workflow the Trainer drives; on every other rank it serves (acts, or helps its
+group's env) until the learner stops, and returns None.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from exarl.actor import Actor, build_policy, probe_spaces
+from exarl.config import Config
+from exarl.workflows.comm import Layout
+from exarl.workflows.tasks import Codec, Runner
+
+
+def task_size(config: Config, n_actors: int) -> int:
+    """Candidates per async/rma task (``train.task_size``, or about 2N / (4 x actors))."""
+    t, two_n = config.train, 2 * config.agent.n_directions
+    n = t.task_size or max(1, two_n // (4 * n_actors))
+    return n + n % 2 if t.max_staleness > 0 else n
+
+
+def start(config: Config, world: Any):
+    layout = Layout.of(world, config)
+    t, two_n = config.train, 2 * config.agent.n_directions
+    sync = t.workflow == "sync"
+    per_task = -(-two_n // layout.n_actors) if sync else task_size(config, layout.n_actors)
+    batch = t.batch or per_task
+    actor = Actor(config, batch, comm=layout.group) if not layout.is_learner or sync else None
+    spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
+    policy, _ = build_policy(config, *spaces)
+    codec = Codec(policy.n_params, policy.obs_dim)
+    runner = Runner(actor, codec, layout.group) if actor else None
+    if layout.is_member:
+        try:
+            runner.serve_members()
+        finally:
+            actor.close()
+        return None
+
+    leaders = layout.leaders
+    world_ranks = leaders.allgather(world.Get_rank())
+    roles = {r: "actor" for r in world_ranks[1:]}
+    roles[0] = "learner+actor" if sync else "learner"
+    max_rows = max(two_n, t.eval_episodes)
+    slots = 2 * t.max_staleness + 4
+    me = world.Get_rank()
+
+    if sync:
+        from exarl.workflows.sync import MpiSync, serve_sync
+
+        if layout.is_learner:
+            return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s)
+        _serve(actor, serve_sync, runner, leaders, codec, me, t.task_timeout_s)
+        return None
+
+    from exarl.workflows.dynamic import DynamicLearner
+
+    if t.workflow == "async":
+        from exarl.workflows.async_ import AsyncTransport, serve_async
+
+        if not layout.is_learner:
+            _serve(actor, serve_async, runner, leaders, codec, me, max_rows)
+            return None
+        transport = AsyncTransport(leaders, codec, world_ranks, max_rows)
+    else:
+        from exarl.workflows.rma import RmaTransport, serve_rma
+
+        if not layout.is_learner:
+            _serve(actor, serve_rma, runner, leaders, codec, me, max_rows, max_rows, slots)
+            return None
+        transport = RmaTransport(leaders, codec, world_ranks, max_rows, max_rows, slots)
+    return DynamicLearner(transport, codec.obs_dim, layout.n_actors, roles, t.max_staleness,
+                          task_size(config, layout.n_actors), t.iterations, t.task_timeout_s)
+
+
+def _serve(actor: Actor, loop, *args) -> None:
+    try:
+        loop(*args)
+    finally:
+        actor.close()

@@ -1,0 +1,294 @@
+"""What crosses the network, in one place: contexts, tasks and results as flat float64 buffers.
+
+A *context* is what an actor needs to run any task of one job: the iteration's
+:class:`~exarl.agents.ars.Candidates` (seeds and scalars, theta, frozen normalizer) or an
+:class:`EvalSpec`. A *task* is a range ``[start, stop)`` of candidate indices (or evaluation
+episode ids) of a job. A *result* is a header (status, job, range, rank, timings) plus one row
+per index: return, steps, and the per-candidate observation sums that the learner reduces in
+candidate order (bit-identical for any split, see :func:`exarl.workflows.combine`).
+
+Layouts (P = n_params, d = obs_dim), int fields stored as int64 bit patterns::
+
+    context  [kind job seed iteration n_directions episodes - - | noise reward_shift | theta(P) mean(d) inv_std(d)]
+    result   [status kind job start stop rank nbytes - | rollout_s comm_s idle_s - | rows (n, 2 + 2d)]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from exarl.actor import Actor, Partial
+from exarl.agents.ars import Candidates
+from exarl.normalizer import ObsNormalizer
+
+TRAIN, EVAL, STOP = 0, 1, 2
+OK, ERROR = 0, 1
+CTX_HEAD = 10
+RES_HEAD = 12
+
+
+@dataclass(frozen=True)
+class EvalSpec:
+    """An evaluation of theta itself: episodes ``0..episodes-1`` seeded from (seed, iteration)."""
+
+    theta: np.ndarray
+    normalizer: ObsNormalizer
+    seed: int
+    iteration: int
+    episodes: int
+
+    @property
+    def size(self) -> int:
+        return self.episodes
+
+
+def ahead(candidates: Candidates, a: int) -> Candidates:
+    """Candidates of iteration j + a perturbing the current theta_j (bounded staleness).
+
+    Only the iteration number changes: directions and env seeds are those of iteration j + a;
+    ``ARS.tell`` at iteration j + a uses exactly these directions and the returns, so results
+    computed around a theta up to a versions old are accepted as they are.
+    """
+    return dataclasses.replace(candidates, iteration=candidates.iteration + a)
+
+
+def cut(ranges: Iterable[tuple[int, int]], size: int, even: bool = False) -> list[tuple[int, int]]:
+    """Split index ranges into tasks of at most ``size`` indices (starting on even indices if ``even``)."""
+    tasks = []
+    for start, stop in ranges:
+        pos = start
+        while pos < stop:
+            end = min(pos + size, stop)
+            tasks.append((pos, end))
+            pos = end
+    if even and any(a % 2 or b % 2 for a, b in tasks):
+        raise ValueError(f"task ranges {tasks} split a +/- pair")
+    return tasks
+
+
+@dataclass
+class Report:
+    """A decoded result: a partial result of one task, or the error an actor raised on it."""
+
+    status: int
+    kind: int
+    job: int
+    start: int
+    stop: int
+    rank: int
+    rollout_s: float
+    comm_s: float
+    idle_s: float
+    partial: Partial | None = None
+    error: str = ""
+
+    def task(self) -> str:
+        what = "candidates" if self.kind == TRAIN else "evaluation episodes"
+        return f"{what} {self.start}..{self.stop - 1}"
+
+
+class Codec:
+    """Buffer layouts for one run's shapes."""
+
+    def __init__(self, n_params: int, obs_dim: int):
+        self.n_params, self.obs_dim = n_params, obs_dim
+        self.ctx_size = CTX_HEAD + n_params + 2 * obs_dim
+        self.row = 2 + 2 * obs_dim
+
+    # -- contexts ----------------------------------------------------------------------------
+    def pack_context(self, kind: int, job: int, ctx: Candidates | EvalSpec | None = None,
+                     out: np.ndarray | None = None) -> np.ndarray:
+        buf = np.zeros(self.ctx_size) if out is None else out
+        ints = buf[:8].view(np.int64)
+        ints[:] = 0
+        ints[0], ints[1] = kind, job
+        if ctx is None:
+            return buf
+        P, d = self.n_params, self.obs_dim
+        if isinstance(ctx, Candidates):
+            ints[2:6] = ctx.seed, ctx.iteration, ctx.n_directions, ctx.episodes
+            buf[8:10] = ctx.noise, ctx.reward_shift
+        else:
+            ints[2:6] = ctx.seed, ctx.iteration, 0, ctx.episodes
+            buf[8:10] = 0.0, 0.0
+        buf[CTX_HEAD:CTX_HEAD + P] = ctx.theta
+        buf[CTX_HEAD + P:CTX_HEAD + P + d] = ctx.normalizer.mean
+        buf[CTX_HEAD + P + d:CTX_HEAD + P + 2 * d] = ctx.normalizer.inv_std
+        return buf
+
+    def unpack_context(self, buf: np.ndarray) -> tuple[int, int, Candidates | EvalSpec | None]:
+        ints = buf[:8].view(np.int64)
+        kind, job = int(ints[0]), int(ints[1])
+        if kind == STOP:
+            return kind, job, None
+        P, d = self.n_params, self.obs_dim
+        seed, iteration, n_directions, episodes = (int(v) for v in ints[2:6])
+        theta = buf[CTX_HEAD:CTX_HEAD + P].copy()
+        normalizer = ObsNormalizer(buf[CTX_HEAD + P:CTX_HEAD + P + d].copy(),
+                                   buf[CTX_HEAD + P + d:CTX_HEAD + P + 2 * d].copy())
+        if kind == TRAIN:
+            return kind, job, Candidates(seed, iteration, theta, float(buf[8]), normalizer, n_directions, episodes,
+                                         float(buf[9]))
+        return kind, job, EvalSpec(theta, normalizer, seed, iteration, episodes)
+
+    # -- results -----------------------------------------------------------------------------
+    def result_size(self, rows: int) -> int:
+        return RES_HEAD + rows * self.row
+
+    def pack_result(self, kind: int, job: int, start: int, stop: int, rank: int, partial: Partial,
+                    times: tuple[float, float, float], out: np.ndarray | None = None) -> np.ndarray:
+        n = stop - start
+        buf = np.empty(self.result_size(n)) if out is None else out[:self.result_size(n)]
+        buf[:8].view(np.int64)[:] = OK, kind, job, start, stop, rank, 0, 0
+        buf[8:12] = *times, 0.0
+        rows = buf[RES_HEAD:].reshape(n, self.row)
+        d = self.obs_dim
+        rows[:, 0] = partial.returns
+        rows[:, 1] = partial.steps
+        rows[:, 2:2 + d] = partial.obs_sum
+        rows[:, 2 + d:] = partial.obs_sq
+        return buf
+
+    def pack_error(self, kind: int, job: int, start: int, stop: int, rank: int, message: str,
+                   out: np.ndarray | None = None, limit: int | None = None) -> np.ndarray:
+        """An error report; the message is cut to fit ``limit`` floats of rows (default: the task's rows)."""
+        room = 8 * (max(stop - start, 1) * self.row if limit is None else limit)
+        data = message.encode("utf-8", "replace")[:room]
+        floats = -(-len(data) // 8)
+        buf = np.zeros(RES_HEAD + floats) if out is None else out[:RES_HEAD + floats]
+        buf[:8].view(np.int64)[:] = ERROR, kind, job, start, stop, rank, len(data), 0
+        buf[8:12] = 0.0
+        raw = np.frombuffer(data.ljust(8 * floats, b"\0"), dtype=np.float64)
+        buf[RES_HEAD:RES_HEAD + floats] = raw
+        return buf
+
+    def unpack_result(self, buf: np.ndarray) -> Report:
+        status, kind, job, start, stop, rank, nbytes, _ = (int(v) for v in buf[:8].view(np.int64))
+        times = [float(v) for v in buf[8:11]]
+        report = Report(status, kind, job, start, stop, rank, *times)
+        if status == ERROR:
+            report.error = buf[RES_HEAD:].tobytes()[:nbytes].decode("utf-8", "replace")
+            return report
+        n, d = stop - start, self.obs_dim
+        rows = buf[RES_HEAD:RES_HEAD + n * self.row].reshape(n, self.row)
+        report.partial = Partial(np.arange(start, stop, dtype=np.int64), rows[:, 0].copy(),
+                                 rows[:, 1].astype(np.int64), rows[:, 2:2 + d].copy(), rows[:, 2 + d:].copy())
+        return report
+
+
+def describe_exception(err: BaseException) -> str:
+    """The exception and where it was raised, in a few lines."""
+    frames = traceback.extract_tb(err.__traceback__)[-3:]
+    where = "; ".join(f"{f.filename}:{f.lineno} in {f.name}" for f in frames)
+    return f"{type(err).__name__}: {err} (at {where})"
+
+
+class Runner:
+    """An actor's side of every workflow: decode a task, run it on the env group, time it.
+
+    On a group leader, ``run`` first hands the task to the group's other ranks (one buffer
+    broadcast on the group communicator), so every rank of the group steps its copy of the
+    env in lockstep; the members sit in :meth:`serve_members`.
+    """
+
+    def __init__(self, actor: Actor, codec: Codec, group: Any | None):
+        self.actor, self.codec, self.group = actor, codec, group
+        self._task = np.zeros(4, dtype=np.int64)
+        self._contexts: dict[int, Candidates | EvalSpec] = {}
+
+    def context(self, job: int, buf: np.ndarray | None = None) -> Candidates | EvalSpec:
+        """The context of ``job`` (decoded from ``buf`` and cached, or from the cache)."""
+        if buf is not None:
+            _, job_in_buf, ctx = self.codec.unpack_context(buf)
+            self._contexts = {job_in_buf: ctx}
+            return ctx
+        return self._contexts[job]
+
+    def set_context(self, job: int, ctx: Candidates | EvalSpec) -> None:
+        self._contexts = {job: ctx}
+
+    def has_context(self, job: int) -> bool:
+        return job in self._contexts
+
+    def run(self, kind: int, job: int, start: int, stop: int) -> tuple[Partial, float]:
+        """Run indices ``start..stop-1`` of ``job``; returns the partial result and its seconds."""
+        ctx = self._contexts[job]
+        if self.group is not None and self.group.Get_size() > 1:
+            self._share(kind, job, ctx, start, stop)
+        t0 = time.perf_counter()
+        partial = execute(self.actor, kind, ctx, start, stop)
+        return partial, time.perf_counter() - t0
+
+    def _share(self, kind: int, job: int, ctx, start: int, stop: int) -> None:
+        from exarl.workflows.comm import wait
+
+        buf = self.codec.pack_context(kind, job, ctx)
+        self._task[:] = kind, job, start, stop
+        wait(self.group.Ibcast(self._task, root=0))
+        wait(self.group.Ibcast(buf, root=0))
+
+    def stop_members(self) -> None:
+        if self.group is not None and self.group.Get_size() > 1:
+            from exarl.workflows.comm import wait
+
+            self._task[:] = STOP, -1, 0, 0
+            wait(self.group.Ibcast(self._task, root=0))
+
+    def serve_members(self) -> None:
+        """A non-leader group rank: run whatever the leader runs, until it stops."""
+        from exarl.workflows.comm import wait
+
+        task, buf = np.zeros(4, dtype=np.int64), np.zeros(self.codec.ctx_size)
+        while True:
+            wait(self.group.Ibcast(task, root=0))
+            kind, job, start, stop = (int(v) for v in task)
+            if kind == STOP:
+                return
+            wait(self.group.Ibcast(buf, root=0))
+            _, _, ctx = self.codec.unpack_context(buf)
+            execute(self.actor, kind, ctx, start, stop)
+
+
+def execute(actor: Actor, kind: int, ctx: Candidates | EvalSpec, start: int, stop: int) -> Partial:
+    """Run training candidates (or evaluation episodes) ``start..stop-1`` of a context."""
+    if kind == TRAIN:
+        return actor.run(ctx, np.arange(start, stop))
+    returns = actor.evaluate(ctx.theta, ctx.normalizer, ctx.seed, ctx.iteration, range(start, stop))
+    return Partial.of_returns(np.arange(start, stop), returns, actor.obs_dim)
+
+
+class TimingBook:
+    """Per-rank seconds spent rolling out, communicating and waiting, since the last ``take``.
+
+    Actors measure their own times and send them with each result; the learner adds its own.
+    ``take(wall, update_s)`` returns one row per rank with utilization = rollout / wall.
+    """
+
+    def __init__(self, roles: dict[int, str]):
+        self.roles = roles
+        self._rows: dict[int, list[float]] = {}
+
+    def add(self, rank: int, rollout_s: float = 0.0, comm_s: float = 0.0, idle_s: float = 0.0,
+            tasks: int = 0) -> None:
+        row = self._rows.setdefault(rank, [0.0, 0.0, 0.0, 0.0])
+        row[0] += tasks
+        row[1] += rollout_s
+        row[2] += comm_s
+        row[3] += idle_s
+
+    def take(self, iteration: int, wall_s: float, update_s: float) -> list[dict]:
+        rows = []
+        for rank in sorted(self.roles):
+            tasks, rollout, comm, idle = self._rows.get(rank, [0.0, 0.0, 0.0, 0.0])
+            rows.append({"iteration": iteration, "rank": rank, "role": self.roles[rank], "tasks": int(tasks),
+                         "rollout_s": rollout, "comm_s": comm, "idle_s": idle,
+                         "update_s": update_s if rank == 0 else 0.0,
+                         "utilization": rollout / wall_s if wall_s > 0 else 0.0})
+        self._rows = {}
+        return rows
