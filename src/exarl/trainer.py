@@ -127,12 +127,12 @@ class Trainer:
 
     def evaluate(self, state: ARSState) -> np.ndarray:
         """Returns of theta itself on ``eval_episodes`` seeded episodes (no normalizer update)."""
-        normalizer = self.agent.ask(state).normalizer
+        normalizer = self.agent.normalizer(state)
         return self.workflow.evaluate_policy(state.theta, normalizer, self.config.train.seed, state.iteration,
                                              self.config.train.eval_episodes)
 
     def save_policy(self, state: ARSState) -> None:
-        normalizer = self.agent.ask(state).normalizer
+        normalizer = self.agent.normalizer(state)
         meta = {
             "exarl_version": __version__,
             "env": {"id": self.config.env.id, "kwargs": self.config.env.kwargs,
