@@ -21,7 +21,7 @@ class TrainingProgress:
         self.last_eval: float | None = None
         self._prev = (0.0, 0)  # (wall time, env steps) of the previous row
         self.progress = Progress(
-            TextColumn("[bold]iter"), MofNCompleteColumn(), BarColumn(bar_width=24),
+            TextColumn("[bold]iter"), MofNCompleteColumn(), BarColumn(bar_width=10),
             TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
             console=self.console, disable=not self.live,
         )
@@ -41,7 +41,7 @@ class TrainingProgress:
         if row.get("eval_return") is not None:
             self.last_eval = row["eval_return"]
         last = "-" if self.last_eval is None else f"{self.last_eval:.1f}"
-        info = (f"steps {steps:,}  {rate:,.0f}/s  best {row['return_max']:.1f}  "
+        info = (f"{steps:,.0f} steps {rate:,.0f}/s  best {row['return_max']:.1f} "
                 f"mean {row['return_mean']:.1f}  eval {last}")
         self.progress.update(self.task, completed=row["iteration"], info=info)
         if self.enabled and not self.live and row.get("eval_return") is not None:
