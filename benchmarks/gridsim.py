@@ -1,55 +1,190 @@
-"""Throughput of the batched grid simulator: 8 s FIDVR episodes per second vs batch size.
+"""Throughput of the batched grid simulator, and its speed against ANDES, in one run.
 
-Each batch mixes the training faults (buses 4, 15, 21; 0, 0.05, 0.08 s). One warm-up
-second is simulated first, then a full 8 s episode (1600 steps at dt = 5 ms) is timed.
+Two measurements (8 s episodes, dt = 5 ms). The machine is shared and noisy: every figure
+is the median of ``--repeats`` timed runs after one untimed warm-up run, and both wall and
+CPU time are kept.
 
-    python benchmarks/gridsim.py [--batches 1 8 64 256] [--case ieee39_gridpack] [--csv out.csv]
+* **Episodes/s vs batch** (1, 8, 64, 256) on ``ieee39_gridpack`` (GENSAL/EXDC1/WSIEG1 +
+  A/C motors) and ``ieee39_rlgc_nomotor``, driven as the RL environment drives it: faults
+  at buses 4/15/21 of 0.05/0.08 s mixed in the batch, a shedding action every 0.1 s
+  (``shed`` then ``advance(0.02)`` x 5, as :mod:`exarl.envs.grid_shedding`).
+* **ANDES ratio** on ``ieee39_rlgc_nomotor``: one ANDES time-domain run
+  (``run_andes(..., use_cache=False)``: load, set-up, power flow, 8 s of TDS) against ours
+  on the same case and fault (bus 4, 1.0 s, 0.08 s, same fault impedance), no shedding;
+  ratio of the per-episode times, ours at batch 1 and at batch 64.
+
+Targets (issue): a 64-episode ``ieee39_gridpack`` batch in <= 3 s on one core; >= 100 x
+ANDES per episode. "One core": BLAS/OpenMP threads are set to 1 before numpy loads, and
+``--cpu N`` pins the process to core N.
+
+    python benchmarks/gridsim.py [--batches 1 8 64 256] [--repeats 3] [--no-andes] [--cpu 0]
+
+Writes ``benchmarks/results/gridsim.csv`` and ``gridsim.md``. The ANDES part needs
+``pip install andes`` and the reference data (``--reference``, default ``../shared/reference``).
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import time
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from exarl.grid.case import load_case
-from exarl.grid.scenario import sample_scenarios
-from exarl.grid.simulator import Simulator
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import inspect  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from exarl.grid.case import load_case  # noqa: E402
+from exarl.grid.scenario import Scenario, sample_scenarios  # noqa: E402
+from exarl.grid.simulator import Simulator  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+RLGC_RAW = "ieee39/hadrec/testData/IEEE39_rllib/IEEE39bus_multiloads_xfmr4_smallX_v33.raw"
+RLGC_DYR_NOMOTOR = "ieee39/rlgc/testData/IEEE39/IEEE39bus.dyr"
+T_END, DT = 8.0, 0.005
+CONTROL, SAMPLE = 0.1, 0.02          # action period and observation sampling of the env
+ANDES_FAULT = dict(fault_bus=4, fault_start=1.0, duration=0.08)
+ANDES_XF = 1e-4                      # run_andes's default fault reactance (pu)
+
+
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """Median (wall, CPU) seconds of ``repeats`` calls of ``fn`` after one warm-up call."""
+    fn()
+    walls, cpus = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+def env_episodes(sim: Simulator, seed: int) -> None:
+    """One batch of 8 s episodes as the environment runs them: mixed training faults,
+    random shedding (each bus, each 0.1 s, with probability 0.3, after the fault)."""
+    rng = np.random.default_rng(seed)
+    sim.reset(sample_scenarios(rng, sim.B, durations=(0.05, 0.08)))
+    n_sample = round(CONTROL / SAMPLE)
+    for _ in range(round(T_END / CONTROL)):
+        want = rng.uniform(0.0, 0.2, (sim.B, 3)) * (rng.random((sim.B, 3)) < 0.3)
+        sim.shed(want * (sim.t >= 1.5))
+        for _ in range(n_sample):
+            sim.advance(SAMPLE)
+
+
+def throughput(case_name: str, batches, repeats: int) -> list[dict]:
+    case = load_case(case_name)
+    steps = round(T_END / DT)
+    rows = []
+    for b in batches:
+        sim = Simulator(case, batch=b, dt=DT)
+        wall, cpu = timed(lambda: env_episodes(sim, seed=b), repeats)
+        rows.append(dict(case=case_name, batch=b, wall_s=wall, cpu_s=cpu, ms_per_episode=1e3 * wall / b,
+                         cpu_ms_per_episode=1e3 * cpu / b, episodes_per_s=b / wall,
+                         scenario_steps_per_s=b * steps / wall))
+        print(f"{case_name:22s} {b:5d} {wall:9.2f} {cpu:9.2f} {1e3 * wall / b:11.1f} {b / wall:11.1f}"
+              f" {b * steps / wall:13.0f}", flush=True)
+    return rows
+
+
+def ours_same_fault(batch: int, repeats: int) -> tuple[float, float]:
+    """Per-episode (wall, CPU) s of our 8 s run of the ANDES scenario at ``batch``."""
+    kw = {}
+    if "fault_admittance" in inspect.signature(Simulator).parameters:
+        kw["fault_admittance"] = 1.0 / (1j * ANDES_XF)
+    sim = Simulator(load_case("ieee39_rlgc_nomotor"), batch=batch, dt=DT, **kw)
+    scen = [Scenario(ANDES_FAULT["fault_bus"], ANDES_FAULT["fault_start"], ANDES_FAULT["duration"])] * batch
+
+    def run():
+        sim.reset(scen)
+        sim.advance(T_END)
+
+    wall, cpu = timed(run, repeats)
+    return wall / batch, cpu / batch
+
+
+def andes_episode(reference: Path, repeats: int) -> tuple[float, float]:
+    """(wall, CPU) s of one uncached ANDES run of the scenario, median of ``repeats``."""
+    from exarl.grid.validation.andes_reference import run_andes
+
+    raw, dyr = reference / RLGC_RAW, reference / RLGC_DYR_NOMOTOR
+    kw = dict(ANDES_FAULT, dt=DT, use_cache=False)
+    run_andes(raw, dyr, t_end=0.1, **kw)            # warm-up: imports, ANDES code generation
+    walls, cpus = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        run_andes(raw, dyr, t_end=T_END, **kw)
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus)
+
+
+def write_results(rows: list[dict], andes: dict | None, repeats: int) -> None:
+    RESULTS.mkdir(exist_ok=True)
+    with open(RESULTS / "gridsim.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    lines = [f"8 s episodes at dt = {DT * 1e3:g} ms, one core; median of {repeats} runs after a warm-up.",
+             "Batches mix faults at buses 4/15/21 of 0.05/0.08 s; shedding every 0.1 s as the env does.", "",
+             "| case | batch | batch wall (s) | batch CPU (s) | ms/episode | episodes/s | scenario-steps/s |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['batch']} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
+                     f"{r['ms_per_episode']:.1f} | {r['episodes_per_s']:.1f} | {r['scenario_steps_per_s']:,.0f} |")
+    target = [r for r in rows if r["case"] == "ieee39_gridpack" and r["batch"] == 64]
+    if target:
+        r = target[0]
+        lines += ["", f"64-episode `ieee39_gridpack` batch: **{r['wall_s']:.2f} s** wall, {r['cpu_s']:.2f} s CPU "
+                      "(target <= 3 s)."]
+    if andes:
+        lines += ["", "ANDES (`run_andes`, uncached: load + set-up + power flow + 8 s TDS) against ours on "
+                      "`ieee39_rlgc_nomotor`, fault at bus 4, 1.0 s, 0.08 s, x_f = 1e-4 pu, no shedding:", "",
+                  "| | s/episode (wall) | s/episode (CPU) | ANDES / ours (wall) | ANDES / ours (CPU) |",
+                  "|---|---:|---:|---:|---:|",
+                  f"| ANDES | {andes['andes_wall']:.2f} | {andes['andes_cpu']:.2f} | 1 | 1 |"]
+        for b in andes["batches"]:
+            ow, oc = andes[f"ours_wall_{b}"], andes[f"ours_cpu_{b}"]
+            lines.append(f"| ours, batch {b} | {ow:.4f} | {oc:.4f} | **{andes['andes_wall'] / ow:,.0f}** | "
+                         f"{andes['andes_cpu'] / oc:,.0f} |")
+        lines += ["", "Target: >= 100 x per episode."]
+    (RESULTS / "gridsim.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {RESULTS / 'gridsim.csv'} and {RESULTS / 'gridsim.md'}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 8, 64, 256])
-    ap.add_argument("--case", default="ieee39_gridpack")
-    ap.add_argument("--t-end", type=float, default=8.0)
-    ap.add_argument("--dt", type=float, default=0.005)
-    ap.add_argument("--csv", default="gridsim_bench.csv")
+    ap.add_argument("--cases", nargs="+", default=["ieee39_gridpack", "ieee39_rlgc_nomotor"])
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure (median)")
+    ap.add_argument("--andes-repeats", type=int, default=1)
+    ap.add_argument("--no-andes", action="store_true", help="skip the ANDES comparison")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, help="reference data directory")
+    ap.add_argument("--cpu", type=int, default=None, help="pin the process to this core")
     a = ap.parse_args()
-    case = load_case(a.case)
-    rng = np.random.default_rng(0)
-    rows = []
-    print(f"{'batch':>6} {'episode s':>10} {'ms/episode':>11} {'episodes/s':>11} {'scen-steps/s':>13}")
-    for b in a.batches:
-        sim = Simulator(case, batch=b, dt=a.dt)
-        sim.reset(sample_scenarios(rng, b))
-        sim.advance(1.0)                                   # warm-up
-        sim.reset(sample_scenarios(rng, b))
-        t0 = time.perf_counter()
-        c0 = time.process_time()
-        sim.advance(a.t_end)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        steps = round(a.t_end / a.dt)
-        row = dict(batch=b, wall_s=wall, cpu_s=cpu, ms_per_episode=1e3 * wall / b,
-                   episodes_per_s=b / wall, scenario_steps_per_s=b * steps / wall)
-        rows.append(row)
-        print(f"{b:6d} {wall:10.2f} {row['ms_per_episode']:11.1f} {row['episodes_per_s']:11.1f} {row['scenario_steps_per_s']:13.0f}")
-    with open(a.csv, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(f"wrote {a.csv}")
+    if a.cpu is not None:
+        os.sched_setaffinity(0, {a.cpu})
+    print(f"{'case':22s} {'batch':>5s} {'wall s':>9s} {'CPU s':>9s} {'ms/episode':>11s} {'episodes/s':>11s}"
+          f" {'scen-steps/s':>13s}")
+    rows = [r for c in a.cases for r in throughput(c, a.batches, a.repeats)]
+    andes = None
+    if not a.no_andes:
+        andes = {"batches": [1, 64]}
+        for b in andes["batches"]:
+            andes[f"ours_wall_{b}"], andes[f"ours_cpu_{b}"] = ours_same_fault(b, a.repeats)
+        andes["andes_wall"], andes["andes_cpu"] = andes_episode(a.reference, a.andes_repeats)
+        print(f"ANDES episode: {andes['andes_wall']:.2f} s wall, {andes['andes_cpu']:.2f} s CPU")
+        for b in andes["batches"]:
+            ow, oc = andes[f"ours_wall_{b}"], andes[f"ours_cpu_{b}"]
+            print(f"ours, batch {b:3d}: {1e3 * ow:8.2f} ms/episode wall ({1e3 * oc:.2f} CPU): "
+                  f"ANDES / ours = {andes['andes_wall'] / ow:,.0f} (wall), {andes['andes_cpu'] / oc:,.0f} (CPU)")
+    write_results(rows, andes, a.repeats)
 
 
 if __name__ == "__main__":

@@ -53,7 +53,11 @@ _TWO_PI = 2.0 * np.pi
 
 @dataclass
 class _Block:
-    """One model type's devices and its rows of the state vector."""
+    """One model type's devices and its rows of the state vector.
+
+    ``pb`` (set by :meth:`Simulator.reset`) is :attr:`p` expanded to the batch
+    (:meth:`broadcast`); the step passes it to the model functions.
+    """
 
     model: object
     p: dict
@@ -559,8 +563,12 @@ class Simulator:
         if len(self._nlport) == 0:
             return v
         vlin = v[self._nlport_s]
+        if not self.n_motor and not self._shedding:
+            self._vnl = vlin                 # no nonlinear admittance: V_n = V_lin exactly
+            return v
         vn = vlin if self._vnl is None else self._vnl
-        for _ in range(self.nl_iters):
+        # without motors Y does not depend on V: one pass gives what every further one would
+        for _ in range(self.nl_iters if self.n_motor else 1):
             y = self._nl_admittance(xv[3], vn)
             vn = solve_unit_plus_diag(self._znn_t, y, vlin)
         self._vnl = vn

@@ -262,7 +262,7 @@ def derivatives(p, x, d, v, fbus, dx, vt=None):
 
     ``vt``: as in :func:`running_admittance`.
     """
-    vm, fm, tha, thb = x
+    vm, fm, tha, thb = x[0], x[1], x[2], x[3]
     np.subtract(v, vm, out=dx[0])
     dx[0] /= p["Tv"]
     np.subtract(fbus, fm, out=dx[1])

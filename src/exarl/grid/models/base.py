@@ -134,7 +134,7 @@ def quadratic_saturation(s1: np.ndarray, s2: np.ndarray, e1: float | np.ndarray 
     saturation (``B = 0``).
 
     >>> A, B = quadratic_saturation(np.array([0.05]), np.array([0.3]))
-    >>> float(np.round(B * (1.0 - A) ** 2, 12)), float(np.round(B * (1.2 - A) ** 2 / 1.2, 12))
+    >>> float(np.round(B[0] * (1.0 - A[0]) ** 2, 12)), float(np.round(B[0] * (1.2 - A[0]) ** 2 / 1.2, 12))
     (0.05, 0.3)
     """
     s1 = np.asarray(s1, float)
@@ -152,6 +152,8 @@ def quadratic_saturation(s1: np.ndarray, s2: np.ndarray, e1: float | np.ndarray 
 
 def saturation(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``Se(x) = B (x - A)^2 / x`` for ``x > A``, else 0 (PSS/E quadratic form)."""
-    xs = np.maximum(x, 1e-6)
     d = np.maximum(x - a, 0.0)
-    return b * d * d / xs
+    se = b * d
+    se *= d
+    se /= np.maximum(x, 1e-6)
+    return se

@@ -101,7 +101,7 @@ def _pick(flag, mask, a, b):
 
 def derivatives(p, x, vt, dx):
     """Fill ``dx`` (5, n, B) for terminal voltage magnitude ``vt`` (n, B)."""
-    vm, vll, vr, e, xf = x
+    vm, vll, vr, e, xf = x[0], x[1], x[2], x[3], x[4]
     if p["_TR"] == "none":
         vmeas = vt
         dx[0] = 0.0
@@ -123,15 +123,19 @@ def derivatives(p, x, vt, dx):
         dx[2] = 0.0
         vr_eff = np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax)
     else:
-        ta_on = p["TA"] > 0
         dvr = dx[2] if p["_TA"] == "all" else np.empty_like(vr)
         np.subtract(p["KA"] * y, vr, out=dvr)
         dvr /= p["_TAs"]
-        dvr[((vr >= vrmax) & (dvr > 0)) | ((vr <= vrmin) & (dvr < 0))] = 0.0   # non-windup limits
-        if p["_TA"] != "all":
+        # non-windup limits: no rise at VRMAX, no fall at VRMIN
+        np.minimum(dvr, np.where(vr >= vrmax, 0.0, np.inf), out=dvr)
+        np.maximum(dvr, np.where(vr <= vrmin, 0.0, -np.inf), out=dvr)
+        vr_lim = np.minimum(np.maximum(vr, vrmin), vrmax)
+        if p["_TA"] == "all":
+            vr_eff = vr_lim
+        else:
+            ta_on = p["TA"] > 0
             dx[2] = np.where(ta_on, dvr, 0.0)
-        vr_eff = _pick(p["_TA"], ta_on, lambda: np.minimum(np.maximum(vr, vrmin), vrmax),
-                       lambda: np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
+            vr_eff = np.where(ta_on, vr_lim, np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
     field = p["KE"] * e if not p["_has_sat"] else (p["KE"] + _sat(p, e)) * e
     np.subtract(vr_eff, field, out=dx[3])
     dx[3] /= p["TE"]

@@ -137,7 +137,7 @@ def derivatives(p, x, v, efd, pm, dx, work=None):
     """
     if "_xpl" not in p:
         prepare(p)
-    delta, w, eqp, psikd, psiqpp = x
+    delta, w, eqp, psikd, psiqpp = x[0], x[1], x[2], x[3], x[4]   # (indexing beats unpacking)
     if work is not None and "er" in work:
         psidpp, w1, er, rot = work["psidpp"], work["w1"], work["er"], work["rot"]
     else:

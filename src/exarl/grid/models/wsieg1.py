@@ -148,7 +148,8 @@ def derivatives(p, x, omega, dx):
     gv, x4, x5, x6, _ = _lag_chain(p, x)
     rate = dx[1]
     np.minimum(np.maximum((p["P0"] - y - gv) / p["T3"], p["UC"]), p["UO"], out=rate)
-    rate[((gv >= p["PMAX"]) & (rate > 0)) | ((gv <= p["PMIN"]) & (rate < 0))] = 0.0   # non-windup
+    np.minimum(rate, np.where(gv >= p["PMAX"], 0.0, np.inf), out=rate)      # non-windup: no opening
+    np.maximum(rate, np.where(gv <= p["PMIN"], 0.0, -np.inf), out=rate)     # at PMAX, no closing at PMIN
     _dlag(p, "T4", dx[2], x[2], gv)
     _dlag(p, "T5", dx[3], x[3], x4)
     _dlag(p, "T6", dx[4], x[4], x5)
