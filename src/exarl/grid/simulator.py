@@ -183,15 +183,19 @@ class Simulator:
             off += b.ns * b.n
             return b
 
+        def generators_of(name, recs):
+            """Index of the in-service generator each record belongs to."""
+            dev = [gkey.get((r.bus, r.id)) for r in recs]
+            for r, j in zip(recs, dev):
+                if j is None:
+                    raise CaseError(f"{name} record for a generator not in service / not in the raw file",
+                                    source=r.source)
+            return dev
+
         for name, recs in by_kind["machine"].items():
             if name not in GENERATORS:
                 raise CaseError(f"machine model {name} is not implemented", source=recs[0].source)
-            dev = []
-            for r in recs:
-                j = gkey.get((r.bus, r.id))
-                if j is None:
-                    raise CaseError(f"{name} record for a generator not in service / not in the raw file", source=r.source)
-                dev.append(j)
+            dev = generators_of(name, recs)
             machine_of[dev] = 1
             extra = [{"ra": float(g.ra[on[j]]), "xs": float(g.xs[on[j]])} for j in dev]
             self._blocks_gen.append(block(GENERATORS[name], recs, dev, extra))
@@ -203,13 +207,7 @@ class Simulator:
             for name, recs in by_kind[fam].items():
                 if name not in reg:
                     raise CaseError(f"{fam} model {name} is not implemented", source=recs[0].source)
-                dev = []
-                for r in recs:
-                    j = gkey.get((r.bus, r.id))
-                    if j is None:
-                        raise CaseError(f"{name} record for a generator not in service", source=r.source)
-                    dev.append(j)
-                out.append(block(reg[name], recs, dev))
+                out.append(block(reg[name], recs, generators_of(name, recs)))
 
         # --- loads: static admittance + motors ------------------------------------------
         ld = case.loads
