@@ -31,7 +31,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.add_argument("-n", "--procs", type=int, metavar="P",
-                       help="run on P MPI ranks: starts mpiexec itself (see docs/mpi.md)")
+                       help="run on P MPI ranks: starts mpiexec itself (see README.md, 'Parallel training with MPI')")
     train.add_argument("--workflow", choices=["sync", "async", "rma"], help="train.workflow")
 
     evaluate = sub.add_parser("evaluate", help="evaluate a trained policy")

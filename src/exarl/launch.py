@@ -6,7 +6,7 @@ rank abort the whole job instead of leaving the other ranks waiting forever.
 
 The ``mpiexec`` used is ``$EXARL_MPIEXEC`` if set, else the one on PATH (in a venv with the
 ``mpich`` wheel: that wheel's Hydra). On a cluster, launch with the site's launcher instead
-(``srun exarl train ...``; see docs/mpi.md): exarl detects the ranks itself.
+(``srun exarl train ...``; see README.md, 'Parallel training with MPI'): exarl detects the ranks itself.
 """
 
 from __future__ import annotations
@@ -46,11 +46,11 @@ def mpiexec_command(procs: int) -> list[str]:
     """The launcher command line prefix; ConfigError naming what is missing."""
     if importlib.util.find_spec("mpi4py") is None:
         raise ConfigError(f"-n {procs} needs MPI, but mpi4py is not installed: pip install 'exarl[mpi]' "
-                          "(or, on a cluster, mpi4py built against the site's MPI; see docs/mpi.md)")
+                          "(or, on a cluster, mpi4py built against the site's MPI; see README.md, 'Parallel training with MPI')")
     launcher = os.environ.get("EXARL_MPIEXEC") or shutil.which("mpiexec")
     if not launcher:
         raise ConfigError(f"-n {procs} needs MPI, but no mpiexec was found on PATH (set EXARL_MPIEXEC, or "
-                          "pip install mpich; see docs/mpi.md)")
+                          "pip install mpich; see README.md, 'Parallel training with MPI')")
     return [*launcher.split(), "-n", str(procs)]
 
 
