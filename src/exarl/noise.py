@@ -14,7 +14,10 @@ DIRECTION, ENV, EVAL, INIT, TEST = 0, 1, 2, 3, 4
 
 
 def generator(seed: int, purpose: int, *indices: int) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, purpose, *indices])))
+    words = [seed, purpose, *indices]
+    if 0 <= min(words) and max(words) < 2**32:  # the same entropy words as the list, without its slow coercion
+        words = np.array(words, dtype=np.uint32)
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(words)))
 
 
 def direction(seed: int, iteration: int, k: int, size: int) -> np.ndarray:

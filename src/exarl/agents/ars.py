@@ -98,7 +98,9 @@ class Candidates:
 
     def env_seeds(self, indices, episode: int) -> list[int]:
         """Env seed of each candidate for one episode; a ± pair shares its seed."""
-        return [noise.env_seed(self.seed, self.iteration, int(c) // 2, episode) for c in indices]
+        ks = [int(c) // 2 for c in indices]
+        seeds = {k: noise.env_seed(self.seed, self.iteration, k, episode) for k in dict.fromkeys(ks)}
+        return [seeds[k] for k in ks]
 
 
 @dataclass

@@ -34,6 +34,7 @@ class LatencyEnv(gym.Env):
         self._b = 0.2 * coupling
         self._x = np.zeros(obs_dim)
         self._t, self._length = 0, min_length
+        self._overslept = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -44,19 +45,31 @@ class LatencyEnv(gym.Env):
 
     def step(self, action):
         self._cost()
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = np.minimum(np.maximum(action, -1.0), 1.0)
         reward = -float(self._x @ self._x) - 0.1 * float(a @ a)
-        noise = 0.02 * self.np_random.standard_normal(self._x.shape)
-        self._x = np.clip(0.95 * self._x + self._b @ a + noise, -1.0, 1.0)
+        x = 0.95 * self._x + self._b @ a + 0.02 * self.np_random.standard_normal(len(self._x))
+        self._x = np.minimum(np.maximum(x, -1.0), 1.0)
         self._t += 1
         return self._x.copy(), reward, False, self._t >= self._length, {}
 
     def _cost(self) -> None:
+        """Spend ``step_ms``: spin, or sleep and repay the OS's oversleep on the next steps.
+
+        ``time.sleep`` wakes late (timer slack, a busy core); carrying that debt keeps the
+        mean cost of a step at ``step_ms`` however many processes share the cores. Only the
+        sleep itself is timed, never the time between steps.
+        """
         if self.step_s <= 0:
             return
         if self.busy:
             end = time.perf_counter() + self.step_s
             while time.perf_counter() < end:
                 pass
-        else:
-            time.sleep(self.step_s)
+            return
+        want = self.step_s - self._overslept
+        if want <= 0:
+            self._overslept = -want
+            return
+        start = time.perf_counter()
+        time.sleep(want)
+        self._overslept = time.perf_counter() - start - want
