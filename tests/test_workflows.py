@@ -297,7 +297,9 @@ def test_actor_killed_outright_ends_the_job(tmp_path, cli_env):
     res = exarl_cli(["train", *args, "--out", str(tmp_path / "r"), "-n", "3", "--workflow", "async"], cli_env,
                     timeout=60)
     assert res.returncode not in (0, 1, 2, 130)
-    assert "an MPI process died" in res.stderr and "--resume" in res.stderr
+    line = next(l for l in res.stderr.splitlines() if l.startswith("exarl: error:"))
+    assert "rank 1 (actor, pid" in line and "iteration" in line and "candidates" in line, line
+    assert f"--resume {tmp_path / 'r'}" in line
 
 
 @mpi

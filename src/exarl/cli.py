@@ -153,6 +153,10 @@ def cmd_train(args) -> int:
         else:
             run_dir = RunDir.create(args.out, config)
         print(f"exarl: run directory {run_dir.path}", file=sys.stderr)
+        if comm is not None:
+            from exarl.workflows.beacon import announce_run_dir
+
+            announce_run_dir(run_dir.path)
         with progress:
             try:
                 run = trainer.train(run_dir, resume=bool(args.resume))

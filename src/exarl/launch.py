@@ -17,9 +17,12 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 from exarl.config import Config
 from exarl.errors import ConfigError
+from exarl.workflows import beacon
 from exarl.workflows.comm import check_launch
 
 
@@ -59,15 +62,18 @@ def launch(config: Config, procs: int, argv: list[str]) -> int:
     check_launch(config, procs)
     cmd = mpiexec_command(procs) + [sys.executable, "-m", "mpi4py", "-m", "exarl.cli", *strip_procs(argv)]
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the ranks; rank 0 checkpoints
-    try:
-        code = subprocess.call(cmd)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if code < 0:
-        print(f"exarl: error: the MPI job was killed by signal {-code}; the run directory keeps its last "
-              "checkpoint: continue with exarl train --resume RUN_DIR", file=sys.stderr)
-        return 128 - code
-    if code not in KNOWN_CODES:  # not exarl's own exit: a rank was killed or crashed, MPI ended the job
-        print(f"exarl: error: an MPI process died (mpiexec exit code {code}); the run directory keeps its last "
-              "checkpoint: continue with exarl train --resume RUN_DIR", file=sys.stderr)
-    return code
+    with tempfile.TemporaryDirectory(prefix="exarl-job-") as job_dir:
+        try:
+            job = subprocess.Popen(cmd, env={**os.environ, beacon.JOB_DIR_VAR: job_dir})
+            first = beacon.watch(job, Path(job_dir))
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        code, run_dir = job.returncode, beacon.run_dir(Path(job_dir))
+    if code in KNOWN_CODES:
+        return code
+    resume = f"continue with exarl train --resume {run_dir or 'RUN_DIR'}"
+    how = f"killed by signal {-code}" if code < 0 else f"mpiexec exit code {code}"
+    who = f"; {beacon.report(first)}" if first else ""
+    print(f"exarl: error: the MPI job ended abnormally ({how}){who}. The run directory keeps its last checkpoint: "
+          f"{resume}", file=sys.stderr)
+    return 128 - code if code < 0 else code

@@ -11,6 +11,7 @@ from typing import Any
 
 from exarl.actor import Actor, build_policy, probe_spaces
 from exarl.config import Config
+from exarl.workflows.beacon import Beacon
 from exarl.workflows.comm import Layout
 from exarl.workflows.tasks import Codec, Runner
 
@@ -32,7 +33,10 @@ def start(config: Config, world: Any):
     spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
     policy, _ = build_policy(config, *spaces)
     codec = Codec(policy.n_params, policy.obs_dim)
-    runner = Runner(actor, codec, layout.group) if actor else None
+    role = ("learner+actor" if sync else "learner") if layout.is_learner else \
+        "actor" if layout.is_actor else "env-group member"
+    beacon = Beacon.open(world.Get_rank(), role)
+    runner = Runner(actor, codec, layout.group, beacon) if actor else None
     if layout.is_member:
         try:
             runner.serve_members()

@@ -26,6 +26,7 @@ import numpy as np
 from exarl.actor import Actor, Partial
 from exarl.agents.ars import Candidates
 from exarl.normalizer import ObsNormalizer
+from exarl.workflows.beacon import Beacon
 
 TRAIN, EVAL, STOP = 0, 1, 2
 OK, ERROR = 0, 1
@@ -197,8 +198,8 @@ class Runner:
     env in lockstep; the members sit in :meth:`serve_members`.
     """
 
-    def __init__(self, actor: Actor, codec: Codec, group: Any | None):
-        self.actor, self.codec, self.group = actor, codec, group
+    def __init__(self, actor: Actor, codec: Codec, group: Any | None, beacon: Beacon | None = None):
+        self.actor, self.codec, self.group, self.beacon = actor, codec, group, beacon
         self._task = np.zeros(4, dtype=np.int64)
         self._contexts: dict[int, Candidates | EvalSpec] = {}
 
@@ -219,11 +220,16 @@ class Runner:
     def run(self, kind: int, job: int, start: int, stop: int) -> tuple[Partial, float]:
         """Run indices ``start..stop-1`` of ``job``; returns the partial result and its seconds."""
         ctx = self._contexts[job]
+        if self.beacon:
+            self.beacon.busy(kind, ctx.iteration, start, stop)
         if self.group is not None and self.group.Get_size() > 1:
             self._share(kind, job, ctx, start, stop)
         t0 = time.perf_counter()
         partial = execute(self.actor, kind, ctx, start, stop)
-        return partial, time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
+        if self.beacon:
+            self.beacon.idle()
+        return partial, seconds
 
     def _share(self, kind: int, job: int, ctx, start: int, stop: int) -> None:
         from exarl.workflows.comm import wait

@@ -1,0 +1,155 @@
+"""Which rank died, and on what: each rank's pid and current task, readable after the job ends.
+
+An MPI launcher ends the whole job when one rank is killed (SIGKILL, the OOM killer), so no
+rank lives to say which one it was. ``exarl train -n P`` therefore hands the ranks a job
+directory (``$EXARL_JOB_DIR``). Every rank maps a small file there and keeps its pid and its
+current task in it -- plain memory stores, no system call in the hot loop -- and the launcher
+(:func:`watch`) waits on the ranks' pids. If the job ends abnormally, it names the first rank
+that died and the task that rank was running.
+
+Ranks on another host than the launcher (a multi-node ``mpiexec``) are not watched; under
+``srun`` Slurm names a killed task itself.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import select
+import socket
+import subprocess
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+JOB_DIR_VAR = "EXARL_JOB_DIR"
+FIELDS = ("pid", "host", "role", "state", "kind", "iteration", "start", "stop")
+ROLES = ("learner", "learner+actor", "actor", "env-group member")
+STARTED, IDLE, BUSY, DONE = range(4)
+RUN_DIR_FILE = "run_dir"
+
+
+def _host_id() -> int:
+    return zlib.crc32(socket.gethostname().encode())
+
+
+@dataclass(frozen=True)
+class RankState:
+    """A rank's last published state."""
+
+    rank: int
+    pid: int
+    host: int
+    role: str
+    state: int
+    kind: int
+    iteration: int
+    start: int
+    stop: int
+
+    def doing(self) -> str:
+        """What the rank was running, in words."""
+        if self.state != BUSY:
+            return "between tasks" if self.state == IDLE else "starting up"
+        what = "candidates" if self.kind == 0 else "evaluation episodes"
+        return f"iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
+
+
+class Beacon:
+    """This rank's slot in the job directory."""
+
+    def __init__(self, path: Path, role: str):
+        self._slot = np.memmap(path, dtype=np.int64, mode="w+", shape=(len(FIELDS),))
+        self._slot[:4] = os.getpid(), _host_id(), ROLES.index(role), STARTED
+        atexit.register(self.done)
+
+    @classmethod
+    def open(cls, rank: int, role: str) -> Beacon | None:
+        """This rank's beacon when the launcher asked for one (and its directory exists here)."""
+        job_dir = os.environ.get(JOB_DIR_VAR)
+        if not job_dir or not os.path.isdir(job_dir):
+            return None
+        return cls(Path(job_dir) / f"rank-{rank}", role)
+
+    def busy(self, kind: int, iteration: int, start: int, stop: int) -> None:
+        self._slot[4:] = kind, iteration, start, stop
+        self._slot[3] = BUSY
+
+    def idle(self) -> None:
+        self._slot[3] = IDLE
+
+    def done(self) -> None:
+        self._slot[3] = DONE
+
+
+def announce_run_dir(path: Path) -> None:
+    """Tell the launcher where the run directory is (rank 0, once it exists)."""
+    job_dir = os.environ.get(JOB_DIR_VAR)
+    if job_dir and os.path.isdir(job_dir):
+        (Path(job_dir) / RUN_DIR_FILE).write_text(str(path))
+
+
+def read(job_dir: Path) -> dict[int, RankState]:
+    """Every rank's published state."""
+    states = {}
+    for path in Path(job_dir).glob("rank-*"):
+        values = np.fromfile(path, dtype=np.int64)
+        if len(values) == len(FIELDS) and values[0] > 0:
+            rank = int(path.name.split("-")[1])
+            pid, host, role, *rest = (int(v) for v in values)
+            states[rank] = RankState(rank, pid, host, ROLES[role], *rest)
+    return states
+
+
+def watch(job: subprocess.Popen, job_dir: Path, poll_s: float = 0.05) -> list[RankState]:
+    """Wait for ``job`` to end; the ranks that exited first while it ran (not cleanly), as they were.
+
+    Several ranks are returned only when their exits were seen at the same instant.
+    """
+    if not hasattr(os, "pidfd_open"):
+        job.wait()
+        return []
+    job_fd = os.pidfd_open(job.pid)
+    watched: dict[int, int] = {}  # pidfd -> rank
+    seen: set[int] = set()
+    first: list[RankState] = []
+    here = _host_id()
+    try:
+        while True:
+            for rank, state in read(job_dir).items():
+                if rank in seen or state.host != here:
+                    continue
+                seen.add(rank)
+                try:
+                    watched[os.pidfd_open(state.pid)] = rank
+                except ProcessLookupError:  # gone before we looked
+                    if state.state != DONE and not first:
+                        first = [state]
+            ready, _, _ = select.select([job_fd, *watched], [], [], poll_s)
+            now = read(job_dir)
+            dead = [now[watched.pop(fd)] for fd in ready if fd != job_fd]
+            unclean = [s for s in dead if s.state != DONE]
+            if unclean and not first:
+                first = unclean
+            if job_fd in ready:
+                break
+    finally:
+        for fd in (job_fd, *watched):
+            os.close(fd)
+    job.wait()
+    return first
+
+
+def report(first: list[RankState]) -> str:
+    """Words naming the rank(s) that died first and their task."""
+    names = " and ".join(f"rank {s.rank} ({s.role}, pid {s.pid})" for s in first)
+    tasks = "; ".join(s.doing() for s in first)
+    return f"{names} died first, while running {tasks}"
+
+
+def run_dir(job_dir: Path) -> str | None:
+    path = Path(job_dir) / RUN_DIR_FILE
+    return path.read_text() if path.exists() else None
+
