@@ -52,9 +52,9 @@ class RankState:
     def doing(self) -> str:
         """What the rank was running, in words."""
         if self.state != BUSY:
-            return "between tasks" if self.state == IDLE else "starting up"
+            return "between tasks" if self.state == IDLE else "while starting up"
         what = "candidates" if self.kind == 0 else "evaluation episodes"
-        return f"iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
+        return f"while running iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
 
 
 class Beacon:
@@ -146,7 +146,7 @@ def report(first: list[RankState]) -> str:
     """Words naming the rank(s) that died first and their task."""
     names = " and ".join(f"rank {s.rank} ({s.role}, pid {s.pid})" for s in first)
     tasks = "; ".join(s.doing() for s in first)
-    return f"{names} died first, while running {tasks}"
+    return f"{names} died first, {tasks}"
 
 
 def run_dir(job_dir: Path) -> str | None:
