@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 
 from exarl.grid.scenario import Scenario
 from exarl.grid.validation.gridpack_reference import (DEFAULT_DIR, align, differences, gridpack_case, read_run,

@@ -118,7 +118,6 @@ def _train_config(args):
 
 
 def cmd_train(args) -> int:
-    from exarl.plots import learning_curve
     from exarl.progress import TrainingProgress
     from exarl.runs import RunDir
     from exarl.trainer import Trainer
@@ -170,6 +169,8 @@ def cmd_train(args) -> int:
     finally:
         if comm is None or not failed:  # after a failure under MPI, main() aborts the job instead
             trainer.close()
+    from exarl.plots import learning_curve
+
     png = learning_curve([run.path], run.path / "learning_curve.png")
     final = run.final_eval
     summary = f"iteration {run.state.iteration}, {run.state.env_steps} env steps"

@@ -15,11 +15,10 @@ import numpy as np
 
 from exarl.workflows.comm import Backoff, wait
 from exarl.workflows.dynamic import Job
-from exarl.workflows.tasks import STOP, Codec, Report, Runner, describe_exception
+from exarl.workflows.tasks import ERROR_ROOM, STOP, Codec, Report, Runner, describe_exception
 
 TASK_TAG, RESULT_TAG = 21, 22
 TASK_HEAD = 6
-ERROR_ROOM = 64
 
 
 class AsyncTransport:

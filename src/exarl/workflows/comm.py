@@ -118,23 +118,27 @@ BLOCKING = os.environ.get("EXARL_BLOCKING_WAIT", "") not in ("", "0")
 
 
 class Backoff:
-    """Polite polling: a few immediate retries, then sleeps doubling up to ``max_s``.
+    """Polite polling: retry at once, then yield the core, then sleep (doubling up to ``max_s``).
 
     Blocking MPI waits busy-spin a core; with more ranks than cores (or actors next to a
-    simulation) idle ranks must sleep instead. ``EXARL_POLL_MAX_S`` overrides the cap.
+    simulation) idle ranks must make way. For the first ``yield_s`` of a wait a rank only
+    yields (``sched_yield``: immediate when a core is free, so a message is seen within
+    microseconds); after that it sleeps. ``EXARL_POLL_YIELD_S`` and ``EXARL_POLL_MAX_S``
+    override the two.
     """
 
-    def __init__(self, max_s: float | None = None, spins: int = 20, first_s: float = 2e-5):
+    def __init__(self, max_s: float | None = None, yield_s: float | None = None, first_s: float = 2e-5):
         self.max_s = float(os.environ.get("EXARL_POLL_MAX_S", 1e-3)) if max_s is None else max_s
-        self.spins, self.first_s = spins, first_s
+        self.yield_s = float(os.environ.get("EXARL_POLL_YIELD_S", 2e-3)) if yield_s is None else yield_s
+        self.first_s = first_s
         self.reset()
 
     def reset(self) -> None:
-        self._n, self._sleep = 0, self.first_s
+        self._since, self._sleep = time.perf_counter(), self.first_s
 
     def pause(self) -> None:
-        self._n += 1
-        if self._n <= self.spins:
+        if time.perf_counter() - self._since < self.yield_s:
+            os.sched_yield()
             return
         time.sleep(self._sleep)
         self._sleep = min(2 * self._sleep, self.max_s)
@@ -151,3 +155,21 @@ def wait(request: Any, backoff: Backoff | None = None) -> float:
     while not request.Test():
         backoff.pause()
     return time.perf_counter() - t0
+
+
+def wait_all(requests: list, backoff: Backoff | None = None, deadline: float | None = None) -> bool:
+    """Complete MPI requests by polling; False if ``deadline`` (a perf_counter time) passed first."""
+    if not requests:
+        return True
+    from mpi4py import MPI
+
+    if BLOCKING and deadline is None:
+        MPI.Request.Waitall(requests)
+        return True
+    backoff = backoff or Backoff()
+    backoff.reset()
+    while not MPI.Request.Testall(requests):
+        if deadline is not None and time.perf_counter() > deadline:
+            return False
+        backoff.pause()
+    return True

@@ -57,7 +57,7 @@ def start(config: Config, world: Any):
 
         if layout.is_learner:
             return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s)
-        _serve(actor, serve_sync, runner, leaders, codec, me, t.task_timeout_s)
+        _serve(actor, serve_sync, runner, leaders, codec, me)
         return None
 
     from exarl.workflows.dynamic import DynamicLearner

@@ -28,11 +28,10 @@ import numpy as np
 
 from exarl.workflows.comm import Backoff
 from exarl.workflows.dynamic import Job
-from exarl.workflows.tasks import ERROR, OK, RES_HEAD, Codec, Report, Runner, describe_exception
+from exarl.workflows.tasks import ERROR, ERROR_ROOM, OK, RES_HEAD, Codec, Report, Runner, describe_exception
 
 CLOSED = 1 << 31
 LOW = (1 << 32) - 1
-ERROR_ROOM = 64
 
 
 class _Windows:

@@ -32,6 +32,8 @@ TRAIN, EVAL, STOP = 0, 1, 2
 OK, ERROR = 0, 1
 CTX_HEAD = 10
 RES_HEAD = 12
+ERROR_ROOM = 64
+"""Floats a result buffer holds beyond its rows, for an error message (512 bytes)."""
 
 
 @dataclass(frozen=True)
