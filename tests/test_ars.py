@@ -1,5 +1,7 @@
 """The ARS update and its bookkeeping, against hand-computed numbers."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -63,6 +65,16 @@ def test_candidates_are_theta_plus_minus_sigma_delta_with_shared_env_seeds():
     seeds = cands.env_seeds(range(6), episode=0)
     assert seeds[0::2] == seeds[1::2] and len(set(seeds[0::2])) == 3
     np.testing.assert_array_equal(cands.params([3, 0]), params[[3, 0]])
+
+
+def test_shared_env_seeds_give_every_candidate_the_same_starts():
+    agent, state = _agent()
+    agent = ARS(replace(agent.params, shared_env_seeds=True))
+    cands = agent.ask(state)
+    for episode in (0, 1):
+        assert len(set(cands.env_seeds(range(6), episode))) == 1
+    assert cands.env_seeds([0], 0) != cands.env_seeds([0], 1)
+    np.testing.assert_array_equal(cands.params(range(6)), _agent()[0].ask(state).params(range(6)))
 
 
 def test_nan_direction_is_dropped_and_theta_stays_finite():

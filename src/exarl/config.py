@@ -59,6 +59,9 @@ class AgentConfig:
     """Subtracted from every training reward (cancels an alive bonus); never in evaluation."""
     episodes_per_candidate: int = 1
     """Episodes averaged for each candidate's return."""
+    shared_env_seeds: bool = False
+    """All 2N candidates of an iteration start from the same env seeds (else only each ± pair
+    does): top-b then ranks directions on the same starts, not on lucky ones."""
     init: str = "zero"
     """Initial parameters: ``zero`` or ``random`` (scaled normal, from the seed)."""
 

@@ -13,6 +13,7 @@ are squashed by tanh to the bounds, Discrete actions are the argmax of the logit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -29,13 +30,13 @@ class Layout:
 
     @property
     def size(self) -> int:
-        return sum(int(np.prod(shape)) for _, shape in self.blocks)
+        return sum(math.prod(shape) for _, shape in self.blocks)
 
     def unflatten(self, params: np.ndarray) -> dict[str, np.ndarray]:
         """params (K, P) -> {name: (K, *shape)} (copies into contiguous arrays once)."""
         out, start = {}, 0
         for name, shape in self.blocks:
-            n = int(np.prod(shape))
+            n = math.prod(shape)
             out[name] = np.ascontiguousarray(params[:, start:start + n]).reshape(len(params), *shape)
             start += n
         return out
@@ -45,9 +46,9 @@ class Layout:
         parts = []
         for name, shape in self.blocks:
             if name.startswith("b"):
-                parts.append(np.zeros(int(np.prod(shape))))
+                parts.append(np.zeros(math.prod(shape)))
             else:
-                parts.append(rng.standard_normal(int(np.prod(shape))) / np.sqrt(shape[-1]))
+                parts.append(rng.standard_normal(math.prod(shape)) / np.sqrt(shape[-1]))
         return np.concatenate(parts)
 
 

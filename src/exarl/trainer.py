@@ -54,7 +54,8 @@ class Trainer:
         self.agent = ARS(ARSParams(
             n_params=self.policy.n_params, n_directions=a.n_directions, top_directions=a.top_directions,
             decay=a.decay, normalize_obs=a.normalize_obs, reward_shift=a.reward_shift,
-            episodes_per_candidate=a.episodes_per_candidate, seed=config.train.seed))
+            episodes_per_candidate=a.episodes_per_candidate, shared_env_seeds=a.shared_env_seeds,
+            seed=config.train.seed))
 
     def initial_state(self) -> ARSState:
         a, seed = self.config.agent, self.config.train.seed

@@ -51,6 +51,7 @@ class ARSParams:
     normalize_obs: bool = True
     reward_shift: float = 0.0
     episodes_per_candidate: int = 1
+    shared_env_seeds: bool = False
     seed: int = 0
 
 
@@ -82,6 +83,7 @@ class Candidates:
     n_directions: int
     episodes: int
     reward_shift: float
+    shared_env_seeds: bool = False
 
     @property
     def size(self) -> int:
@@ -97,8 +99,8 @@ class Candidates:
         return self.theta + signs * self.noise * deltas
 
     def env_seeds(self, indices, episode: int) -> list[int]:
-        """Env seed of each candidate for one episode; a ± pair shares its seed."""
-        ks = [int(c) // 2 for c in indices]
+        """Env seed of each candidate for one episode; a ± pair (or, if shared, every candidate) shares it."""
+        ks = [0 if self.shared_env_seeds else int(c) // 2 for c in indices]
         seeds = {k: noise.env_seed(self.seed, self.iteration, k, episode) for k in dict.fromkeys(ks)}
         return [seeds[k] for k in ks]
 
@@ -135,7 +137,7 @@ class ARS:
     def ask(self, state: ARSState) -> Candidates:
         p = self.params
         return Candidates(p.seed, state.iteration, state.theta.copy(), state.noise, self.normalizer(state),
-                          p.n_directions, p.episodes_per_candidate, p.reward_shift)
+                          p.n_directions, p.episodes_per_candidate, p.reward_shift, p.shared_env_seeds)
 
     def tell(self, state: ARSState, candidates: Candidates, results: Results) -> tuple[ARSState, dict]:
         """Update theta from the results; drop directions with a non-finite return."""
