@@ -57,18 +57,19 @@ def main(argv: list[str] | None = None) -> int:
 
     in_mpi = args.command == "train" and args.procs is None and launched_size() > 1
     speak = not in_mpi or _world_rank() == 0  # only rank 0 prints
+    say = _last_words if in_mpi else lambda line: print(line, file=sys.stderr)
     try:
         code = {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "envs": cmd_envs}[args.command](args)
     except WorkerError as err:
-        print(f"exarl: error: {err}", file=sys.stderr)
+        say(f"exarl: error: {err}")
         code = EXIT_FAIL
     except ExarlError as err:
         if speak:
-            print(f"exarl: error: {err}", file=sys.stderr)
+            say(f"exarl: error: {err}")
         code = EXIT_BAD_INPUT
     except KeyboardInterrupt:
         if speak:
-            print("exarl: interrupted", file=sys.stderr)
+            say("exarl: interrupted")
         code = EXIT_INTERRUPTED
     except BaseException:
         if not in_mpi:
@@ -88,6 +89,19 @@ def main(argv: list[str] | None = None) -> int:
 
         MPI.COMM_WORLD.Abort(code)  # never leave the other ranks waiting
     return code
+
+
+def _last_words(line: str) -> None:
+    """An MPI rank's final message: left to ``exarl train -n``'s launcher to print, or printed
+    with a moment for ``mpiexec`` to forward it before the job is aborted (an abort can drop
+    output still in flight)."""
+    from exarl.workflows.beacon import record_error
+
+    if not record_error(line):
+        print(line, file=sys.stderr, flush=True)
+        import time
+
+        time.sleep(0.5)
 
 
 def _world_rank() -> int:

@@ -69,6 +69,7 @@ def launch(config: Config, procs: int, argv: list[str]) -> int:
         finally:
             signal.signal(signal.SIGINT, previous)
         code, run_dir = job.returncode, beacon.run_dir(Path(job_dir))
+        sys.stderr.write(beacon.errors(Path(job_dir)))
     if code in KNOWN_CODES:
         return code
     resume = f"continue with exarl train --resume {run_dir or 'RUN_DIR'}"

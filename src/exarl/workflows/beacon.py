@@ -5,7 +5,9 @@ rank lives to say which one it was. ``exarl train -n P`` therefore hands the ran
 directory (``$EXARL_JOB_DIR``). Every rank maps a small file there and keeps its pid and its
 current task in it -- plain memory stores, no system call in the hot loop -- and the launcher
 (:func:`watch`) waits on the ranks' pids. If the job ends abnormally, it names the first rank
-that died and the task that rank was running.
+that died and the task that rank was running. The directory also carries rank 0's last words
+(the run directory, a final error line), which the launcher prints itself: an MPI abort can
+drop output still in flight.
 
 Ranks on another host than the launcher (a multi-node ``mpiexec``) are not watched; under
 ``srun`` Slurm names a killed task itself.
@@ -28,7 +30,7 @@ JOB_DIR_VAR = "EXARL_JOB_DIR"
 FIELDS = ("pid", "host", "role", "state", "kind", "iteration", "start", "stop")
 ROLES = ("learner", "learner+actor", "actor", "env-group member")
 STARTED, IDLE, BUSY, DONE = range(4)
-RUN_DIR_FILE = "run_dir"
+RUN_DIR_FILE, ERRORS_FILE = "run_dir", "errors"
 
 
 def _host_id() -> int:
@@ -82,6 +84,22 @@ class Beacon:
 
     def done(self) -> None:
         self._slot[3] = DONE
+
+
+def record_error(line: str) -> bool:
+    """Leave an error line for the launcher to print; False when not started by it."""
+    job_dir = os.environ.get(JOB_DIR_VAR)
+    if not job_dir or not os.path.isdir(job_dir):
+        return False
+    with open(Path(job_dir) / ERRORS_FILE, "a") as f:
+        f.write(line + "\n")
+    return True
+
+
+def errors(job_dir: Path) -> str:
+    """The error lines ranks left (see :func:`record_error`)."""
+    path = Path(job_dir) / ERRORS_FILE
+    return path.read_text() if path.exists() else ""
 
 
 def announce_run_dir(path: Path) -> None:

@@ -158,7 +158,11 @@ def wait(request: Any, backoff: Backoff | None = None) -> float:
 
 
 def wait_all(requests: list, backoff: Backoff | None = None, deadline: float | None = None) -> bool:
-    """Complete MPI requests by polling; False if ``deadline`` (a perf_counter time) passed first."""
+    """Complete MPI requests by polling; False if ``deadline`` (a perf_counter time) passed first.
+
+    A poll that completes some request is followed by another at once: a progress call may
+    deliver only one message, and n messages must not cost n sleep intervals.
+    """
     if not requests:
         return True
     from mpi4py import MPI
@@ -168,8 +172,13 @@ def wait_all(requests: list, backoff: Backoff | None = None, deadline: float | N
         return True
     backoff = backoff or Backoff()
     backoff.reset()
-    while not MPI.Request.Testall(requests):
+    while True:
+        done = MPI.Request.Testsome(requests)
+        if done is None:  # every request complete
+            return True
+        if done:
+            backoff.reset()
+            continue
         if deadline is not None and time.perf_counter() > deadline:
             return False
         backoff.pause()
-    return True

@@ -124,7 +124,9 @@ class MpiSync:
         self._job += 1
         r = self.round
         self.codec.pack_context(kind, self._job, ctx, out=r.ctx)
+        deadline = t_start + self.timeout_s if self.timeout_s > 0 else None
         sends = self._broadcast()
+        wait_all(sends, r.backoff, deadline)  # delivered before the learner turns to its own block
         parts, counts = r.layout(ctx.size)
         offsets = np.concatenate([[0], np.cumsum(counts)])
         recv = np.zeros(int(offsets[-1]))
@@ -133,7 +135,7 @@ class MpiSync:
         own, rollout = r.run_block(kind, self._job, ctx)
         slots[0][:] = own
         t_wait = time.perf_counter()
-        self._wait_results(sends, recvs, parts, ctx)
+        self._wait_results(recvs + sends, parts, ctx, deadline)
         done = time.perf_counter()
         reports = [self.codec.unpack_result(slot) for slot in slots]
         for rep in reports:
@@ -145,12 +147,12 @@ class MpiSync:
         self.timing.add(0, rollout, comm + (time.perf_counter() - done), done - t_wait, tasks=1)
         return reports
 
-    def _wait_results(self, sends: list, recvs: list, parts, ctx) -> None:
-        """Every actor's result, or WorkerError naming the ones late by ``task_timeout_s``."""
-        deadline = time.perf_counter() + self.timeout_s if self.timeout_s > 0 else None
-        if wait_all(sends + recvs, self.round.backoff, deadline):
+    def _wait_results(self, requests: list, parts, ctx, deadline: float | None) -> None:
+        """Every actor's result (the first requests, one per actor, then the context sends), or
+        WorkerError naming the actors late by ``task_timeout_s``."""
+        if wait_all(requests, self.round.backoff, deadline):
             return
-        late = [a for a, req in enumerate(recvs, start=1) if not req.Test()]
+        late = [a for a, req in enumerate(requests[:self.round.size - 1], start=1) if not req.Test()]
         noun = "candidates" if isinstance(ctx, Candidates) else "evaluation episodes"
         what = ", ".join(f"rank {self.world_ranks[a]} ({noun} {int(parts[a][0])}..{int(parts[a][-1])})"
                          for a in late if len(parts[a]))
