@@ -10,8 +10,8 @@ Workloads:
 * ``fixed``    exarl/Latency-v0, 1 ms sleep per step, 200 steps every episode;
 * ``variable`` the same with lengths 20..200 drawn per episode (10x spread): stragglers;
 * ``lunar``    LunarLanderContinuous-v3 (CPU-bound), P = 1, 2 actors only;
-* ``overhead`` step_ms = 0 and one-step episodes at 16 ranks, N = 32: the framework's own cost
-  per iteration (median).
+* ``overhead`` step_ms = 0 and one-step episodes at 16 ranks (and sync at 2, a core per
+  rank), N = 32: the framework's own cost per iteration (mean after the first).
 
 Targets: sync >= 0.9 P up to 16 actors on ``fixed``; async on ``variable`` >= 1.3 x sync
 throughput at 16 actors; rma within 10 % of async; overhead <= 5 ms / iteration at 16 ranks;
@@ -111,9 +111,11 @@ def main() -> None:
         for label, workflow, s in flavours[:3]:
             for actors in (1, 2):
                 point("lunar", label, workflow, s, actors, WORKLOADS["lunar"], 16, 8 if not args.quick else 3)
+        zero_cost = latency((1, 1), step_ms=0.0)
+        point("overhead", "sync", "sync", 0, 2, zero_cost, 32, 40 if not args.quick else 10)  # a core per rank
         for label, workflow, s in flavours[:3]:
-            point("overhead", label, workflow, s, 16 if workflow == "sync" else 15,
-                  latency((1, 1), step_ms=0.0), 32, 40 if not args.quick else 10)
+            point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32,
+                  40 if not args.quick else 10)
 
     for rec in records:
         same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]]

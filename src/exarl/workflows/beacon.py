@@ -147,7 +147,11 @@ def watch(job: subprocess.Popen, job_dir: Path, poll_s: float = 0.05) -> list[Ra
                         first = [state]
             ready, _, _ = select.select([job_fd, *watched], [], [], poll_s)
             now = read(job_dir)
-            dead = [now[watched.pop(fd)] for fd in ready if fd != job_fd]
+            dead = []
+            for fd in ready:
+                if fd != job_fd:
+                    dead.append(now[watched.pop(fd)])
+                    os.close(fd)
             unclean = [s for s in dead if s.state != DONE]
             if unclean and not first:
                 first = unclean
