@@ -9,7 +9,9 @@ Workloads:
 
 * ``fixed``    exarl/Latency-v0, 1 ms sleep per step, 200 steps every episode;
 * ``variable`` the same with lengths 20..200 drawn per episode (10x spread): stragglers;
-* ``lunar``    LunarLanderContinuous-v3 (CPU-bound), P = 1, 2 actors only;
+* ``lunar``    LunarLanderContinuous-v3 (CPU-bound), P = 1, 2 actors only. The cores of a shared
+  machine are taken away at times (steal time), so 1 and 2 actors run back to back for
+  ``--rounds`` rounds; each round's ratio is one measurement and the target uses their median;
 * ``overhead`` step_ms = 0 and one-step episodes at 16 ranks (and sync at 2, a core per
   rank), N = 32: the framework's own cost per iteration (mean after the first).
 
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,6 +43,7 @@ def latency(lengths: tuple[int, int], step_ms: float = 1.0) -> list[str]:
     return ["--env", "exarl/Latency-v0", "--set", f"env.kwargs={{step_ms={step_ms},min_length={lo},max_length={hi}}}"]
 
 
+ALL_WORKLOADS = ("fixed", "variable", "lunar", "overhead")
 WORKLOADS = {
     "fixed": latency((200, 200)),
     "variable": latency((20, 200)),
@@ -56,6 +60,16 @@ def run(args: list[str], procs: int, out: Path) -> list[dict]:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
     with open(out / "metrics.csv", newline="") as f:
         return [{k: float(v) if v else None for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def cpu_ticks() -> tuple[int, int]:
+    """(steal, total) jiffies of this machine so far: the share of time the hypervisor took away."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:9]]
+    except OSError:
+        return 0, 0
+    return fields[7], sum(fields)
 
 
 def throughput(rows: list[dict]) -> tuple[float, float]:
@@ -79,6 +93,9 @@ def main() -> None:
     parser.add_argument("--directions", type=int, default=16, help="N for the latency sweeps (2N candidates)")
     parser.add_argument("--iterations", type=int, default=4)
     parser.add_argument("--staleness", type=int, default=1, help="max_staleness of the extra async/rma runs")
+    parser.add_argument("--rounds", type=int, default=5, help="back-to-back 1- and 2-actor lunar runs")
+    parser.add_argument("--workloads", nargs="+", default=list(ALL_WORKLOADS), choices=ALL_WORKLOADS,
+                        help="measure only these; the others keep their rows from the last scaling.csv")
     parser.add_argument("--quick", action="store_true", help="actors 1 2 4, 3 iterations, N = 8")
     args = parser.parse_args()
     if args.quick:
@@ -89,36 +106,55 @@ def main() -> None:
                 (f"async s={args.staleness}", "async", args.staleness), (f"rma s={args.staleness}", "rma", args.staleness)]
     records = []
     with tempfile.TemporaryDirectory() as tmp:
-        def point(workload, label, workflow, s, actors, extra, n_dirs, iterations):
+        def measure(workload, label, workflow, s, actors, extra, n_dirs, iterations):
             procs = actors if workflow == "sync" else actors + 1
             flags = [*extra, *common(n_dirs, iterations), "--workflow", workflow]
             if s:
                 flags += ["--set", f"train.max_staleness={s}"]
-            out = Path(tmp) / f"{workload}-{label.replace(' ', '').replace('=', '')}-{actors}"
+            out = Path(tempfile.mkdtemp(prefix=f"{workload}-{label.replace(' ', '').replace('=', '')}-{actors}-", dir=tmp))
+            out.rmdir()  # a fresh path for the run directory
+            steal0, total0 = cpu_ticks()
             rate, per_iter = throughput(run(flags, procs, out))
-            rec = {"workload": workload, "workflow": label, "actors": actors, "ranks": procs,
-                   "steps_per_s": rate, "s_per_iteration": per_iter}
-            records.append(rec)
+            steal1, total1 = cpu_ticks()
+            steal = (steal1 - steal0) / max(total1 - total0, 1)
             print(f"{workload:9s} {label:9s} actors {actors:2d} ranks {procs:2d}: {rate:9.0f} steps/s, "
-                  f"{1000 * per_iter:8.1f} ms/iteration", flush=True)
+                  f"{1000 * per_iter:8.1f} ms/iteration, steal {100 * steal:.0f} %", flush=True)
+            return {"workload": workload, "workflow": label, "actors": actors, "ranks": procs,
+                    "steps_per_s": rate, "s_per_iteration": per_iter, "round": 0, "steal": steal}
+
+        def point(*spec):
+            records.append(measure(*spec))
 
         for workload in ("fixed", "variable"):
+            if workload not in args.workloads:
+                continue
             for label, workflow, s in flavours:
                 if workload == "fixed" and s:
                     continue
                 for actors in args.actors:
                     point(workload, label, workflow, s, actors, WORKLOADS[workload], args.directions, args.iterations)
-        for label, workflow, s in flavours[:3]:
-            for actors in (1, 2):
-                point("lunar", label, workflow, s, actors, WORKLOADS["lunar"], 16, 8 if not args.quick else 3)
-        zero_cost = latency((1, 1), step_ms=0.0)
-        point("overhead", "sync", "sync", 0, 2, zero_cost, 32, 40 if not args.quick else 10)  # a core per rank
-        for label, workflow, s in flavours[:3]:
-            point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32,
-                  40 if not args.quick else 10)
+        if "lunar" in args.workloads:  # CPU-bound runs on shared cores: 1 and 2 actors back to back, repeated
+            for label, workflow, s in flavours[:3]:
+                for i in range(args.rounds):
+                    for actors in (1, 2):
+                        rec = measure("lunar", label, workflow, s, actors, WORKLOADS["lunar"], 16,
+                                      20 if not args.quick else 3)
+                        records.append({**rec, "round": i})
+        if "overhead" in args.workloads:
+            zero_cost = latency((1, 1), step_ms=0.0)
+            point("overhead", "sync", "sync", 0, 2, zero_cost, 32, 40 if not args.quick else 10)  # a core per rank
+            for label, workflow, s in flavours[:3]:
+                point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32,
+                      40 if not args.quick else 10)
+    if set(args.workloads) != set(ALL_WORKLOADS) and (RESULTS / "scaling.csv").exists():
+        with open(RESULTS / "scaling.csv", newline="") as f:  # keep the other workloads' last results
+            kept = [{k: _parse(k, v) for k, v in row.items()} for row in csv.DictReader(f)
+                    if row["workload"] not in args.workloads]
+        records = [{"round": 0, "steal": None, **r} for r in kept] + records
 
     for rec in records:
-        same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]]
+        same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]
+                and r["round"] == rec["round"]]
         base = min(same, key=lambda r: r["actors"])
         rec["speedup"] = rec["steps_per_s"] / base["steps_per_s"]
     RESULTS.mkdir(exist_ok=True)
@@ -130,16 +166,27 @@ def main() -> None:
     plot(records)
 
 
+def _parse(key: str, value: str):
+    """A scaling.csv field back to its type."""
+    if key in ("workload", "workflow"):
+        return value
+    if value == "":
+        return None
+    return int(value) if key in ("actors", "ranks", "round") else float(value)
+
+
 def _get(records, workload, workflow, actors):
     return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == (workload, workflow, actors)), None)
 
 
 def report(records: list[dict], top: int, s: int) -> None:
-    lines = ["# Workflow scaling", "", "| workload | workflow | actors | ranks | steps/s | ms/iteration | speed-up |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+    lines = ["# Workflow scaling", "", "steal: share of CPU time the hypervisor took from this VM during the run.", "",
+             "| workload | workflow | round | actors | ranks | steps/s | ms/iteration | speed-up | steal |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in records:
-        lines.append(f"| {r['workload']} | {r['workflow']} | {r['actors']} | {r['ranks']} | {r['steps_per_s']:.0f} | "
-                     f"{1000 * r['s_per_iteration']:.1f} | {r['speedup']:.2f} |")
+        steal = "" if r.get("steal") in (None, "") else f"{100 * float(r['steal']):.0f} %"
+        lines.append(f"| {r['workload']} | {r['workflow']} | {r['round']} | {r['actors']} | {r['ranks']} | "
+                     f"{r['steps_per_s']:.0f} | {1000 * r['s_per_iteration']:.1f} | {r['speedup']:.2f} | {steal} |")
     lines += ["", "## Targets", ""]
     for actors in sorted({r["actors"] for r in records if r["workload"] == "fixed"}):
         r = _get(records, "fixed", "sync", actors)
@@ -160,9 +207,11 @@ def report(records: list[dict], top: int, s: int) -> None:
         if r["workload"] == "overhead":
             lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = 32, zero-cost env: "
                          f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5)")
-        if r["workload"] == "lunar" and r["actors"] == 2:
-            lines.append(f"- LunarLanderContinuous-v3, {r['workflow']}: 2 actors = {r['speedup']:.2f} x 1 actor "
-                         f"(target >= 1.7)")
+    for label in dict.fromkeys(r["workflow"] for r in records if r["workload"] == "lunar"):
+        ratios = [r["speedup"] for r in records if (r["workload"], r["workflow"], r["actors"]) == ("lunar", label, 2)]
+        lines.append(f"- LunarLanderContinuous-v3, {label}: 2 actors = {statistics.median(ratios):.2f} x 1 actor, "
+                     f"median of {len(ratios)} back-to-back rounds ({', '.join(f'{x:.2f}' for x in ratios)}) "
+                     f"(target >= 1.7)")
     (RESULTS / "scaling.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
