@@ -29,7 +29,7 @@ import numpy as np
 JOB_DIR_VAR = "EXARL_JOB_DIR"
 FIELDS = ("pid", "host", "role", "state", "kind", "iteration", "start", "stop")
 ROLES = ("learner", "learner+actor", "actor", "env-group member")
-STARTED, IDLE, BUSY, DONE = range(4)
+IDLE, BUSY, DONE = range(3)
 RUN_DIR_FILE, ERRORS_FILE = "run_dir", "errors"
 
 
@@ -54,7 +54,7 @@ class RankState:
     def doing(self) -> str:
         """What the rank was running, in words."""
         if self.state != BUSY:
-            return "between tasks" if self.state == IDLE else "while starting up"
+            return "between tasks"
         what = "candidates" if self.kind == 0 else "evaluation episodes"
         return f"while running iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
 
@@ -64,7 +64,7 @@ class Beacon:
 
     def __init__(self, path: Path, role: str):
         self._slot = np.memmap(path, dtype=np.int64, mode="w+", shape=(len(FIELDS),))
-        self._slot[:4] = os.getpid(), _host_id(), ROLES.index(role), STARTED
+        self._slot[:4] = os.getpid(), _host_id(), ROLES.index(role), IDLE
         atexit.register(self.done)
 
     @classmethod
