@@ -185,8 +185,9 @@ def report(records: list[dict], top: int, s: int) -> None:
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in records:
         steal = "" if r.get("steal") in (None, "") else f"{100 * float(r['steal']):.0f} %"
+        speedup = "" if r["workload"] == "overhead" else f"{r['speedup']:.2f}"  # one point per workflow
         lines.append(f"| {r['workload']} | {r['workflow']} | {r['round']} | {r['actors']} | {r['ranks']} | "
-                     f"{r['steps_per_s']:.0f} | {1000 * r['s_per_iteration']:.1f} | {r['speedup']:.2f} | {steal} |")
+                     f"{r['steps_per_s']:.0f} | {1000 * r['s_per_iteration']:.1f} | {speedup} | {steal} |")
     lines += ["", "## Targets", ""]
     for actors in sorted({r["actors"] for r in records if r["workload"] == "fixed"}):
         r = _get(records, "fixed", "sync", actors)
