@@ -37,6 +37,12 @@ def _host_id() -> int:
     return zlib.crc32(socket.gethostname().encode())
 
 
+def _job_dir() -> Path | None:
+    """The launcher's job directory, if it started this process (and the directory is on this host)."""
+    job_dir = os.environ.get(JOB_DIR_VAR)
+    return Path(job_dir) if job_dir and os.path.isdir(job_dir) else None
+
+
 @dataclass(frozen=True)
 class RankState:
     """A rank's last published state."""
@@ -55,7 +61,7 @@ class RankState:
         """What the rank was running, in words."""
         if self.state != BUSY:
             return "between tasks"
-        what = "candidates" if self.kind == 0 else "evaluation episodes"
+        what = "candidates" if self.kind == 0 else "evaluation episodes"  # kinds of exarl.workflows.tasks
         return f"while running iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
 
 
@@ -70,10 +76,8 @@ class Beacon:
     @classmethod
     def open(cls, rank: int, role: str) -> Beacon | None:
         """This rank's beacon when the launcher asked for one (and its directory exists here)."""
-        job_dir = os.environ.get(JOB_DIR_VAR)
-        if not job_dir or not os.path.isdir(job_dir):
-            return None
-        return cls(Path(job_dir) / f"rank-{rank}", role)
+        job_dir = _job_dir()
+        return cls(job_dir / f"rank-{rank}", role) if job_dir else None
 
     def busy(self, kind: int, iteration: int, start: int, stop: int) -> None:
         self._slot[4:] = kind, iteration, start, stop
@@ -88,10 +92,10 @@ class Beacon:
 
 def record_error(line: str) -> bool:
     """Leave an error line for the launcher to print; False when not started by it."""
-    job_dir = os.environ.get(JOB_DIR_VAR)
-    if not job_dir or not os.path.isdir(job_dir):
+    job_dir = _job_dir()
+    if job_dir is None:
         return False
-    with open(Path(job_dir) / ERRORS_FILE, "a") as f:
+    with open(job_dir / ERRORS_FILE, "a") as f:
         f.write(line + "\n")
     return True
 
@@ -104,9 +108,9 @@ def errors(job_dir: Path) -> str:
 
 def announce_run_dir(path: Path) -> None:
     """Tell the launcher where the run directory is (rank 0, once it exists)."""
-    job_dir = os.environ.get(JOB_DIR_VAR)
-    if job_dir and os.path.isdir(job_dir):
-        (Path(job_dir) / RUN_DIR_FILE).write_text(str(path))
+    job_dir = _job_dir()
+    if job_dir:
+        (job_dir / RUN_DIR_FILE).write_text(str(path))
 
 
 def read(job_dir: Path) -> dict[int, RankState]:
