@@ -37,7 +37,7 @@ JOB = textwrap.dedent("""
 def test_watch_names_the_first_rank_to_die_and_its_task(tmp_path, monkeypatch):
     monkeypatch.setenv(beacon.JOB_DIR_VAR, str(tmp_path))
     job = subprocess.Popen([sys.executable, "-c", JOB])
-    first = beacon.watch(job, tmp_path, poll_s=0.01)
+    first = beacon.watch(job, tmp_path, ranks=4, poll_s=0.01)
     assert job.returncode == 9
     assert [s.rank for s in first] == [2]
     assert beacon.report(first).startswith("rank 2 (actor, pid ")

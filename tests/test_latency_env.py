@@ -34,7 +34,6 @@ def test_lengths_follow_the_reset_seed():
             done = terminated or truncated
         lengths.append(steps)
     assert min(lengths) >= 3 and max(lengths) <= 9 and len(set(lengths)) > 1
-    env.reset(seed=7)
     again = LatencyEnv(step_ms=0.0, min_length=3, max_length=9)
     assert again.reset(seed=7)[1] == env.reset(seed=7)[1]
 

@@ -65,7 +65,7 @@ def launch(config: Config, procs: int, argv: list[str]) -> int:
     with tempfile.TemporaryDirectory(prefix="exarl-job-") as job_dir:
         try:
             job = subprocess.Popen(cmd, env={**os.environ, beacon.JOB_DIR_VAR: job_dir})
-            first = beacon.watch(job, Path(job_dir))
+            first = beacon.watch(job, Path(job_dir), procs)
         finally:
             signal.signal(signal.SIGINT, previous)
         code, run_dir = job.returncode, beacon.run_dir(Path(job_dir))

@@ -61,8 +61,9 @@ class RankState:
         """What the rank was running, in words."""
         if self.state != BUSY:
             return "between tasks"
-        what = "candidates" if self.kind == 0 else "evaluation episodes"  # kinds of exarl.workflows.tasks
-        return f"while running iteration {self.iteration}, {what} {self.start}..{self.stop - 1}"
+        from exarl.workflows.tasks import describe_task
+
+        return f"while running iteration {self.iteration}, {describe_task(self.kind, self.start, self.stop)}"
 
 
 class Beacon:
@@ -125,10 +126,11 @@ def read(job_dir: Path) -> dict[int, RankState]:
     return states
 
 
-def watch(job: subprocess.Popen, job_dir: Path, poll_s: float = 0.05) -> list[RankState]:
-    """Wait for ``job`` to end; the ranks that exited first while it ran (not cleanly), as they were.
+def watch(job: subprocess.Popen, job_dir: Path, ranks: int, poll_s: float = 0.05) -> list[RankState]:
+    """Wait for ``job`` (of ``ranks`` ranks) to end; the ranks that exited first while it ran (not
+    cleanly), as they were. Several are returned only when their exits were seen at once.
 
-    Several ranks are returned only when their exits were seen at the same instant.
+    The job directory is polled only until every rank has published its slot.
     """
     if not hasattr(os, "pidfd_open"):
         job.wait()
@@ -140,22 +142,24 @@ def watch(job: subprocess.Popen, job_dir: Path, poll_s: float = 0.05) -> list[Ra
     here = _host_id()
     try:
         while True:
-            for rank, state in read(job_dir).items():
-                if rank in seen or state.host != here:
+            for rank, state in (read(job_dir).items() if len(seen) < ranks else ()):
+                if rank in seen:
                     continue
                 seen.add(rank)
+                if state.host != here:  # another host's pid means nothing here
+                    continue
                 try:
                     watched[os.pidfd_open(state.pid)] = rank
                 except ProcessLookupError:  # gone before we looked
                     if state.state != DONE and not first:
                         first = [state]
-            ready, _, _ = select.select([job_fd, *watched], [], [], poll_s)
-            now = read(job_dir)
+            ready, _, _ = select.select([job_fd, *watched], [], [], poll_s if len(seen) < ranks else None)
+            exited = [fd for fd in ready if fd != job_fd]
+            now = read(job_dir) if exited else {}
             dead = []
-            for fd in ready:
-                if fd != job_fd:
-                    dead.append(now[watched.pop(fd)])
-                    os.close(fd)
+            for fd in exited:
+                dead.append(now[watched.pop(fd)])
+                os.close(fd)
             unclean = [s for s in dead if s.state != DONE]
             if unclean and not first:
                 first = unclean

@@ -147,13 +147,7 @@ class Backoff:
 def wait(request: Any, backoff: Backoff | None = None) -> float:
     """Complete an MPI request by polling (see Backoff); returns the seconds waited."""
     t0 = time.perf_counter()
-    if BLOCKING:
-        request.Wait()
-        return time.perf_counter() - t0
-    backoff = backoff or Backoff()
-    backoff.reset()
-    while not request.Test():
-        backoff.pause()
+    wait_all([request], backoff)
     return time.perf_counter() - t0
 
 

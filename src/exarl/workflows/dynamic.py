@@ -27,7 +27,7 @@ from exarl.agents.ars import Candidates, Results
 from exarl.normalizer import ObsNormalizer
 from exarl.workflows import combine
 from exarl.workflows.comm import Backoff, WorkerError
-from exarl.workflows.tasks import ERROR, EVAL, TRAIN, EvalSpec, Report, TimingBook, ahead, cut
+from exarl.workflows.tasks import ERROR, EVAL, TRAIN, EvalSpec, Report, TimingBook, ahead, cut, describe_task
 
 
 @dataclass
@@ -50,9 +50,7 @@ class Job:
         return self.received == (len(self.tasks) if self.claimed is None else self.claimed)
 
     def describe(self, task: int) -> str:
-        start, stop = self.tasks[task]
-        what = "candidates" if self.kind == TRAIN else "evaluation episodes"
-        return f"iteration {self.iteration} {what} {start}..{stop - 1}"
+        return f"iteration {self.iteration} {describe_task(self.kind, *self.tasks[task])}"
 
 
 class Transport(Protocol):

@@ -35,7 +35,8 @@ def start(config: Config, world: Any):
     codec = Codec(policy.n_params, policy.obs_dim)
     role = ("learner+actor" if sync else "learner") if layout.is_learner else \
         "actor" if layout.is_actor else "env-group member"
-    beacon = Beacon.open(world.Get_rank(), role)
+    me = world.Get_rank()
+    beacon = Beacon.open(me, role)
     runner = Runner(actor, codec, layout.group, beacon) if actor else None
     if layout.is_member:
         try:
@@ -45,12 +46,10 @@ def start(config: Config, world: Any):
         return None
 
     leaders = layout.leaders
-    world_ranks = leaders.allgather(world.Get_rank())
-    roles = {r: "actor" for r in world_ranks[1:]}
-    roles[0] = "learner+actor" if sync else "learner"
+    roles = dict(leaders.allgather((me, role)))  # world rank -> role, in leaders order
+    world_ranks = list(roles)
     max_rows = max(two_n, t.eval_episodes)
     slots = 2 * t.max_staleness + 4
-    me = world.Get_rank()
 
     if sync:
         from exarl.workflows.sync import MpiSync, serve_sync

@@ -23,7 +23,7 @@ from exarl.normalizer import ObsNormalizer
 from exarl.workflows import blocks, combine
 from exarl.workflows.comm import Backoff, WorkerError, wait, wait_all
 from exarl.workflows.tasks import (ERROR, ERROR_ROOM, EVAL, RES_HEAD, STOP, TRAIN, Codec, EvalSpec, Report, Runner,
-                                   TimingBook, describe_exception)
+                                   TimingBook, describe_exception, describe_task)
 
 CONTEXT_TAG, RESULT_TAG = 11, 12
 
@@ -135,7 +135,7 @@ class MpiSync:
         own, rollout = r.run_block(kind, self._job, ctx)
         slots[0][:] = own
         t_wait = time.perf_counter()
-        self._wait_results(recvs + sends, parts, ctx, deadline)
+        self._wait_results(recvs + sends, parts, kind, ctx, deadline)
         done = time.perf_counter()
         reports = [self.codec.unpack_result(slot) for slot in slots]
         for rep in reports:
@@ -147,14 +147,13 @@ class MpiSync:
         self.timing.add(0, rollout, comm + (time.perf_counter() - done), done - t_wait, tasks=1)
         return reports
 
-    def _wait_results(self, requests: list, parts, ctx, deadline: float | None) -> None:
+    def _wait_results(self, requests: list, parts, kind: int, ctx, deadline: float | None) -> None:
         """Every actor's result (the first requests, one per actor, then the context sends), or
         WorkerError naming the actors late by ``task_timeout_s``."""
         if wait_all(requests, self.round.backoff, deadline):
             return
         late = [a for a, req in enumerate(requests[:self.round.size - 1], start=1) if not req.Test()]
-        noun = "candidates" if isinstance(ctx, Candidates) else "evaluation episodes"
-        what = ", ".join(f"rank {self.world_ranks[a]} ({noun} {int(parts[a][0])}..{int(parts[a][-1])})"
+        what = ", ".join(f"rank {self.world_ranks[a]} ({describe_task(kind, int(parts[a][0]), int(parts[a][-1]) + 1)})"
                          for a in late if len(parts[a]))
         raise WorkerError(f"iteration {ctx.iteration}: no result within train.task_timeout_s = "
                           f"{self.timeout_s:g} s from {what}")

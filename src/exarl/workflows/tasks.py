@@ -19,14 +19,16 @@ import dataclasses
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
 from exarl.actor import Actor, Partial
 from exarl.agents.ars import Candidates
 from exarl.normalizer import ObsNormalizer
-from exarl.workflows.beacon import Beacon
+
+if TYPE_CHECKING:
+    from exarl.workflows.beacon import Beacon
 
 TRAIN, EVAL, STOP = 0, 1, 2
 OK, ERROR = 0, 1
@@ -92,8 +94,7 @@ class Report:
     error: str = ""
 
     def task(self) -> str:
-        what = "candidates" if self.kind == TRAIN else "evaluation episodes"
-        return f"{what} {self.start}..{self.stop - 1}"
+        return describe_task(self.kind, self.start, self.stop)
 
 
 class Codec:
@@ -183,6 +184,12 @@ class Codec:
         report.partial = Partial(np.arange(start, stop, dtype=np.int64), rows[:, 0].copy(),
                                  rows[:, 1].astype(np.int64), rows[:, 2:2 + d].copy(), rows[:, 2 + d:].copy())
         return report
+
+
+def describe_task(kind: int, start: int, stop: int) -> str:
+    """A task in words: ``candidates 4..7`` or ``evaluation episodes 0..4``."""
+    what = "candidates" if kind == TRAIN else "evaluation episodes"
+    return f"{what} {start}..{stop - 1}"
 
 
 def describe_exception(err: BaseException) -> str:
