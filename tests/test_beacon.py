@@ -51,3 +51,12 @@ def test_last_words_go_to_the_job_directory(tmp_path, monkeypatch):
     beacon.announce_run_dir(tmp_path / "run")
     assert beacon.errors(tmp_path) == "exarl: error: one\nexarl: error: two\n"
     assert beacon.run_dir(tmp_path) == str(tmp_path / "run")
+
+
+def test_of_ranks_ending_together_the_busy_one_is_named():
+    idle = beacon.RankState(2, 102, 0, "actor", beacon.IDLE, 0, 0, 0, 0)
+    busy = beacon.RankState(1, 101, 0, "actor", beacon.BUSY, 0, 9, 4, 6)
+    line = beacon.report([idle, busy])  # the idle peer's exit was seen first
+    assert line == "rank 1 (actor, pid 101) died first, while running iteration 9, candidates 4..5 " \
+                   "(1 other rank ended with it, between tasks)"
+    assert beacon.report([idle]) == "rank 2 (actor, pid 102) died first, between tasks"

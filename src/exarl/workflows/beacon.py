@@ -20,6 +20,7 @@ import os
 import select
 import socket
 import subprocess
+import time
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,10 +127,13 @@ def read(job_dir: Path) -> dict[int, RankState]:
     return states
 
 
-def watch(job: subprocess.Popen, job_dir: Path, ranks: int, poll_s: float = 0.05) -> list[RankState]:
-    """Wait for ``job`` (of ``ranks`` ranks) to end; the ranks that exited first while it ran (not
-    cleanly), as they were. Several are returned only when their exits were seen at once.
+def watch(job: subprocess.Popen, job_dir: Path, ranks: int, poll_s: float = 0.05,
+          together_s: float = 0.05) -> list[RankState]:
+    """Wait for ``job`` (of ``ranks`` ranks) to end; the ranks that exited uncleanly first, as they
+    were, those busy on a task first.
 
+    Exits within ``together_s`` of the first count as one: a peer the MPI library aborts when its
+    partner's connections close can finish dying before the killed rank itself (seen under load).
     The job directory is polled only until every rank has published its slot.
     """
     if not hasattr(os, "pidfd_open"):
@@ -139,7 +143,17 @@ def watch(job: subprocess.Popen, job_dir: Path, ranks: int, poll_s: float = 0.05
     watched: dict[int, int] = {}  # pidfd -> rank
     seen: set[int] = set()
     first: list[RankState] = []
+    first_at = None
     here = _host_id()
+
+    def died(states: list[RankState]) -> None:
+        nonlocal first_at
+        now = time.perf_counter()
+        unclean = [s for s in states if s.state != DONE]
+        if unclean and (first_at is None or now - first_at <= together_s):
+            first_at = first_at if first_at is not None else now
+            first.extend(unclean)
+
     try:
         while True:
             for rank, state in (read(job_dir).items() if len(seen) < ranks else ()):
@@ -151,32 +165,37 @@ def watch(job: subprocess.Popen, job_dir: Path, ranks: int, poll_s: float = 0.05
                 try:
                     watched[os.pidfd_open(state.pid)] = rank
                 except ProcessLookupError:  # gone before we looked
-                    if state.state != DONE and not first:
-                        first = [state]
-            ready, _, _ = select.select([job_fd, *watched], [], [], poll_s if len(seen) < ranks else None)
+                    died([state])
+            timeout = poll_s if len(seen) < ranks else None
+            if first_at is not None:
+                timeout = max(0.0, first_at + together_s - time.perf_counter())
+            ready, _, _ = select.select([job_fd, *watched], [], [], timeout)
             exited = [fd for fd in ready if fd != job_fd]
-            now = read(job_dir) if exited else {}
-            dead = []
-            for fd in exited:
-                dead.append(now[watched.pop(fd)])
-                os.close(fd)
-            unclean = [s for s in dead if s.state != DONE]
-            if unclean and not first:
-                first = unclean
+            if exited:
+                now = read(job_dir)
+                died([now[watched[fd]] for fd in exited])
+                for fd in exited:
+                    del watched[fd]
+                    os.close(fd)
             if job_fd in ready:
                 break
     finally:
         for fd in (job_fd, *watched):
             os.close(fd)
     job.wait()
-    return first
+    return sorted(first, key=lambda s: s.state != BUSY)
 
 
 def report(first: list[RankState]) -> str:
-    """Words naming the rank(s) that died first and their task."""
-    names = " and ".join(f"rank {s.rank} ({s.role}, pid {s.pid})" for s in first)
-    tasks = "; ".join(s.doing() for s in first)
-    return f"{names} died first, {tasks}"
+    """Words naming the rank(s) that died first and their task.
+
+    Of ranks that ended together, the ones busy on a task are named (a rank killed while it works);
+    the others, idle in MPI when the job was torn down, are only counted.
+    """
+    lead = [s for s in first if s.state == BUSY] or first[:1]
+    words = "; ".join(f"rank {s.rank} ({s.role}, pid {s.pid}) died first, {s.doing()}" for s in lead)
+    others = len(first) - len(lead)
+    return words + (f" ({others} other rank{'s' if others > 1 else ''} ended with it, between tasks)" if others else "")
 
 
 def run_dir(job_dir: Path) -> str | None:
