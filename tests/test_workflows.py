@@ -222,6 +222,15 @@ def test_dynamic_workflows_match_the_serial_algorithm(tmp_path, cli_env, workflo
 
 
 @mpi
+def test_waits_poll_when_bells_are_off(tmp_path, cli_env):
+    ref = serial(JITTER, tmp_path / "serial", cli_env).path
+    res = exarl_cli(["train", *JITTER, "--out", str(tmp_path / "async"), "-n", "3", "--workflow", "async",
+                     "--set", "train.task_size=1"], {**cli_env, "EXARL_BELLS": "0"})
+    assert res.returncode == 0, res.stderr
+    assert_same_run(ref, tmp_path / "async")
+
+
+@mpi
 def test_rma_claims_every_task_exactly_once_under_random_delays(tmp_path, cli_env):
     """Six ranks race for single-candidate tasks with random step delays (and bounded staleness,
     which closes and re-posts jobs). A task handed out twice raises in the learner; one skipped

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from exarl.workflows.bell import Bell, ring
 from exarl.workflows.comm import Backoff, wait
 from exarl.workflows.dynamic import Job
 from exarl.workflows.tasks import ERROR_ROOM, STOP, Codec, Report, Runner, describe_exception
@@ -24,10 +25,10 @@ TASK_HEAD = 6
 class AsyncTransport:
     """The learner's end: assign tasks to idle actors, collect their results."""
 
-    def __init__(self, leaders, codec: Codec, world_ranks: list[int], max_rows: int):
+    def __init__(self, leaders, codec: Codec, world_ranks: list[int], max_rows: int, bell: Bell | None = None):
         from mpi4py import MPI
 
-        self.MPI, self.comm, self.codec = MPI, leaders, codec
+        self.MPI, self.comm, self.codec, self.bell = MPI, leaders, codec, bell
         self.world_ranks = world_ranks
         self.actors = list(range(1, leaders.Get_size()))
         size = codec.result_size(max_rows) + ERROR_ROOM
@@ -94,12 +95,13 @@ class AsyncTransport:
             self.known[a] = job.id
             n += self.codec.ctx_size
         self.sends[a] = self.comm.Isend([buf[:n], self.MPI.DOUBLE], dest=a, tag=TASK_TAG)
+        ring(self.bell, a)
         self.busy[a] = (job, task, time.perf_counter())
 
     def shutdown(self) -> None:
         """Let running tasks finish (their results are dropped), then stop every actor."""
         self.open = []
-        backoff = Backoff()
+        backoff = Backoff(bell=self.bell)
         while self.busy:
             if not self.poll():
                 backoff.pause()
@@ -109,18 +111,20 @@ class AsyncTransport:
             buf = self.out[a]
             buf[:TASK_HEAD].view(np.int64)[:] = STOP, -1, 0, 0, 0, 0
             self.comm.Send([buf[:TASK_HEAD], self.MPI.DOUBLE], dest=a, tag=TASK_TAG)
+            ring(self.bell, a)
         for req in self.recvs:
             req.Cancel()
             req.Wait()
 
 
-def serve_async(runner: Runner, leaders, codec: Codec, world_rank: int, max_rows: int) -> None:
+def serve_async(runner: Runner, leaders, codec: Codec, world_rank: int, max_rows: int,
+                bell: Bell | None = None) -> None:
     """An actor's loop under async: receive a task, run it, send the result; until STOP."""
     from mpi4py import MPI
 
     buf = np.zeros(TASK_HEAD + codec.ctx_size)
     out = np.zeros(codec.result_size(max_rows) + ERROR_ROOM)
-    backoff = Backoff()
+    backoff, send_backoff = Backoff(bell=bell), Backoff()
     idle = comm = 0.0
     while True:
         idle += wait(leaders.Irecv(buf, source=0, tag=TASK_TAG), backoff)
@@ -138,5 +142,7 @@ def serve_async(runner: Runner, leaders, codec: Codec, world_rank: int, max_rows
                                    limit=ERROR_ROOM)
         idle = 0.0
         t0 = time.perf_counter()
-        wait(leaders.Isend([msg, MPI.DOUBLE], dest=0, tag=RESULT_TAG), backoff)
+        request = leaders.Isend([msg, MPI.DOUBLE], dest=0, tag=RESULT_TAG)
+        ring(bell, 0)
+        wait(request, send_backoff)
         comm = time.perf_counter() - t0

@@ -23,6 +23,7 @@ from typing import Any
 
 from exarl.config import Config
 from exarl.errors import ConfigError, ExarlError
+from exarl.workflows.bell import Bell
 
 LAUNCHER_SIZE_VARS = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE", "SLURM_NTASKS")
 """Environment variables through which launchers (Hydra, Open MPI, PMIx, srun) announce the job size."""
@@ -125,23 +126,49 @@ class Backoff:
     yields (``sched_yield``: immediate when a core is free, so a message is seen within
     microseconds); after that it sleeps. ``EXARL_POLL_YIELD_S`` and ``EXARL_POLL_MAX_S``
     override the two.
+
+    With a :class:`~exarl.workflows.bell.Bell` a rank sleeps until a sender rings it (or
+    ``idle_s`` passes): no polling while nothing is on its way. A ring gives credit for one
+    message; while credit is left (a message announced but not yet complete: a large one
+    needs both ends to progress), the rank polls on the short schedule, woken early by rings.
     """
 
-    def __init__(self, max_s: float | None = None, yield_s: float | None = None, first_s: float = 2e-5):
+    def __init__(self, max_s: float | None = None, yield_s: float | None = None, first_s: float = 2e-5,
+                 bell: Bell | None = None, idle_s: float = 0.05):
         self.max_s = float(os.environ.get("EXARL_POLL_MAX_S", 1e-3)) if max_s is None else max_s
         self.yield_s = float(os.environ.get("EXARL_POLL_YIELD_S", 2e-3)) if yield_s is None else yield_s
         self.first_s = first_s
+        self.bell, self.idle_s = bell, idle_s
+        self._credit = 0
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, completed: int = 0) -> None:
+        """A new wait, or ``completed`` messages arrived: poll on the short schedule again."""
         self._since, self._sleep = time.perf_counter(), self.first_s
+        self._credit = max(0, self._credit - completed)
 
     def pause(self) -> None:
-        if time.perf_counter() - self._since < self.yield_s:
+        if self.bell is not None:
+            self._ring_pause()
+        elif time.perf_counter() - self._since < self.yield_s:
             os.sched_yield()
+        else:
+            time.sleep(self._sleep)
+            self._sleep = min(2 * self._sleep, self.max_s)
+
+    def _ring_pause(self) -> None:
+        if self._credit == 0:
+            self._credit = self.bell.sleep(self.idle_s)
+            self._sleep = self.first_s
             return
-        time.sleep(self._sleep)
-        self._sleep = min(2 * self._sleep, self.max_s)
+        rings = self.bell.sleep(self._sleep)
+        self._credit += rings
+        if rings:
+            self._sleep = self.first_s
+        elif self._sleep >= self.max_s:  # the announced messages arrived unseen (before their rings)
+            self._credit = 0
+        else:
+            self._sleep = min(2 * self._sleep, self.max_s)
 
 
 def wait(request: Any, backoff: Backoff | None = None) -> float:
@@ -171,7 +198,7 @@ def wait_all(requests: list, backoff: Backoff | None = None, deadline: float | N
         if done is None:  # every request complete
             return True
         if done:
-            backoff.reset()
+            backoff.reset(len(done))
             continue
         if deadline is not None and time.perf_counter() > deadline:
             return False

@@ -26,6 +26,7 @@ import numpy as np
 from exarl.agents.ars import Candidates, Results
 from exarl.normalizer import ObsNormalizer
 from exarl.workflows import combine
+from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Backoff, WorkerError
 from exarl.workflows.tasks import ERROR, EVAL, TRAIN, EvalSpec, Report, TimingBook, ahead, cut, describe_task
 
@@ -54,6 +55,9 @@ class Job:
 
 
 class Transport(Protocol):
+    bell: Bell | None
+    """This rank's bell: the learner sleeps on it between reports (see comm.Backoff)."""
+
     def post(self, job: Job) -> bool:
         """Make the job's tasks available; False if it cannot be posted yet (retry after polling)."""
 
@@ -98,7 +102,7 @@ class DynamicLearner:
         self._eval: dict[int, list] = {}
         self._next_id = 0
         self._base: Candidates | None = None
-        self.backoff = Backoff()
+        self.backoff = Backoff(bell=transport.bell)
 
     # -- Workflow ------------------------------------------------------------------------------
     def evaluate(self, candidates: Candidates) -> Results:
@@ -195,7 +199,7 @@ class DynamicLearner:
             if self.timeout_s > 0:
                 self._check_timeouts()
             if reports:
-                self.backoff.reset()
+                self.backoff.reset(len(reports))
             else:
                 self.backoff.pause()
 

@@ -12,6 +12,7 @@ from typing import Any
 from exarl.actor import Actor, build_policy, probe_spaces
 from exarl.config import Config
 from exarl.workflows.beacon import Beacon
+from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Layout
 from exarl.workflows.tasks import Codec, Runner
 
@@ -47,6 +48,7 @@ def start(config: Config, world: Any):
 
     leaders = layout.leaders
     roles = dict(leaders.allgather((me, role)))  # world rank -> role, in leaders order
+    bell = Bell.of(leaders)
     world_ranks = list(roles)
     max_rows = max(two_n, t.eval_episodes)
     slots = 2 * t.max_staleness + 4
@@ -55,8 +57,8 @@ def start(config: Config, world: Any):
         from exarl.workflows.sync import MpiSync, serve_sync
 
         if layout.is_learner:
-            return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s)
-        _serve(actor, serve_sync, runner, leaders, codec, me)
+            return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s, bell)
+        _serve(actor, serve_sync, runner, leaders, codec, me, bell)
         return None
 
     from exarl.workflows.dynamic import DynamicLearner
@@ -65,16 +67,16 @@ def start(config: Config, world: Any):
         from exarl.workflows.async_ import AsyncTransport, serve_async
 
         if not layout.is_learner:
-            _serve(actor, serve_async, runner, leaders, codec, me, max_rows)
+            _serve(actor, serve_async, runner, leaders, codec, me, max_rows, bell)
             return None
-        transport = AsyncTransport(leaders, codec, world_ranks, max_rows)
+        transport = AsyncTransport(leaders, codec, world_ranks, max_rows, bell)
     else:
         from exarl.workflows.rma import RmaTransport, serve_rma
 
         if not layout.is_learner:
-            _serve(actor, serve_rma, runner, leaders, codec, me, max_rows, max_rows, slots)
+            _serve(actor, serve_rma, runner, leaders, codec, me, max_rows, max_rows, slots, bell)
             return None
-        transport = RmaTransport(leaders, codec, world_ranks, max_rows, max_rows, slots)
+        transport = RmaTransport(leaders, codec, world_ranks, max_rows, max_rows, slots, bell)
     return DynamicLearner(transport, codec.obs_dim, layout.n_actors, roles, t.max_staleness,
                           task_size(config, layout.n_actors), t.iterations, t.task_timeout_s)
 

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from exarl.workflows.bell import Bell, ring
 from exarl.workflows.comm import Backoff
 from exarl.workflows.dynamic import Job
 from exarl.workflows.tasks import ERROR, ERROR_ROOM, OK, RES_HEAD, Codec, Report, Runner, describe_exception
@@ -97,9 +98,9 @@ class RmaTransport:
     """The learner's end: post jobs into window slots, poll completion counters."""
 
     def __init__(self, leaders, codec: Codec, world_ranks: list[int], max_tasks: int, max_rows: int,
-                 slots: int):
+                 slots: int, bell: Bell | None = None):
         self.w = _Windows(leaders, codec, slots, max_tasks, max_rows)
-        self.codec, self.world_ranks = codec, world_ranks
+        self.codec, self.world_ranks, self.bell = codec, world_ranks, bell
         self.slots: dict[int, Job] = {}
         self.seen: dict[int, int] = {}
         self.collected: dict[int, np.ndarray] = {}
@@ -126,6 +127,7 @@ class RmaTransport:
         w.fetch_op(w.DONE + s, 0, w.MPI.REPLACE)
         w.fetch_op(w.CLAIM + s, job.id << 32, w.MPI.REPLACE)
         w.fetch_op(0, job.id, w.MPI.REPLACE)  # publish
+        self._wake_actors()
         self.slots[s] = job
         self.seen[job.id] = 0
         self.collected[job.id] = np.zeros(len(job.tasks), dtype=bool)
@@ -184,11 +186,16 @@ class RmaTransport:
 
     def shutdown(self) -> None:
         self.w.fetch_op(1, 1, self.w.MPI.REPLACE)
+        self._wake_actors()
         self.w.free()
+
+    def _wake_actors(self) -> None:
+        for a in range(1, len(self.world_ranks)):
+            ring(self.bell, a)
 
 
 def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks: int, max_rows: int,
-              slots: int) -> None:
+              slots: int, bell: Bell | None = None) -> None:
     """An actor's loop under rma: claim, fetch context, run, put result, count; until stop."""
     w = _Windows(leaders, codec, slots, max_tasks, max_rows)
     MPI_ = w.MPI
@@ -198,7 +205,7 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
     ctx = np.zeros(codec.ctx_size)
     out = np.zeros(codec.result_size(max_rows) + ERROR_ROOM)
     claim = np.zeros(2, dtype=np.int64)
-    backoff = Backoff()
+    backoff = Backoff(bell=bell)
     g, idle, comm = 0, 0.0, 0.0
     t_idle = time.perf_counter()
     while True:
@@ -217,7 +224,7 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
             g += 1  # used up, closed, or the slot has moved on
             continue
         idle += time.perf_counter() - t_idle
-        backoff.reset()
+        backoff.reset(1)
         t0 = time.perf_counter()
         kind, start, stop = int(board[1]), int(board[4 + 2 * task]), int(board[5 + 2 * task])
         claim[:] = g, task
@@ -244,6 +251,7 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
             res_w.Put([msg[:RES_HEAD], MPI_.DOUBLE], 0, head_at)
         res_w.Flush(0)
         w.fetch_op(w.DONE + s, 1, MPI_.SUM)
+        ring(bell, 0)
         comm = time.perf_counter() - t0
         idle = 0.0
         t_idle = time.perf_counter()

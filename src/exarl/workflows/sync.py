@@ -21,6 +21,7 @@ from exarl.actor import Actor, Partial
 from exarl.agents.ars import Candidates, Results
 from exarl.normalizer import ObsNormalizer
 from exarl.workflows import blocks, combine
+from exarl.workflows.bell import Bell, ring
 from exarl.workflows.comm import Backoff, WorkerError, wait, wait_all
 from exarl.workflows.tasks import (ERROR, ERROR_ROOM, EVAL, RES_HEAD, STOP, TRAIN, Codec, EvalSpec, Report, Runner,
                                    TimingBook, describe_exception, describe_task)
@@ -58,12 +59,13 @@ class LocalSync:
 class _Round:
     """One bulk-synchronous round as any learner/actor rank sees it: this rank's block of the job."""
 
-    def __init__(self, runner: Runner, leaders, codec: Codec, world_rank: int):
+    def __init__(self, runner: Runner, leaders, codec: Codec, world_rank: int, bell: Bell | None):
         self.runner, self.comm, self.codec = runner, leaders, codec
         self.rank, self.size = leaders.Get_rank(), leaders.Get_size()
         self.world_rank = world_rank
         self.ctx = np.zeros(codec.ctx_size)
-        self.backoff = Backoff()
+        self.bell = bell
+        self.backoff, self.send_backoff = Backoff(bell=bell), Backoff()
         self._idle = self._comm = 0.0
 
     def receive(self) -> tuple[int, int, Candidates | EvalSpec | None]:
@@ -99,15 +101,21 @@ class _Round:
 
     def send(self, result: np.ndarray) -> None:
         """Actors: hand this round's result to the learner."""
-        self._comm += wait(self.comm.Isend(result, dest=0, tag=RESULT_TAG), self.backoff)
+        self._comm += wait(self.isend(result, 0, RESULT_TAG), self.send_backoff)
+
+    def isend(self, buf: np.ndarray, dest: int, tag: int):
+        """Start sending ``buf`` to ``dest`` and ring its bell; the request."""
+        request = self.comm.Isend(buf, dest=dest, tag=tag)
+        ring(self.bell, dest)
+        return request
 
 
 class MpiSync:
     """The learner's side of sync under MPI (world rank 0, which also acts)."""
 
     def __init__(self, runner: Runner, leaders, codec: Codec, roles: dict[int, str], world_ranks: list[int],
-                 timeout_s: float = 0.0):
-        self.round = _Round(runner, leaders, codec, 0)
+                 timeout_s: float = 0.0, bell: Bell | None = None):
+        self.round = _Round(runner, leaders, codec, 0, bell)
         self.world_ranks = world_ranks
         self.codec, self.runner = codec, runner
         self.timing = TimingBook(roles)
@@ -117,7 +125,7 @@ class MpiSync:
     def _broadcast(self) -> list:
         """Send the packed context to every actor; the send requests."""
         r = self.round
-        return [r.comm.Isend(r.ctx, dest=a, tag=CONTEXT_TAG) for a in range(1, r.size)]
+        return [r.isend(r.ctx, a, CONTEXT_TAG) for a in range(1, r.size)]
 
     def _run(self, kind: int, ctx) -> list[Report]:
         t_start = time.perf_counter()
@@ -126,7 +134,7 @@ class MpiSync:
         self.codec.pack_context(kind, self._job, ctx, out=r.ctx)
         deadline = t_start + self.timeout_s if self.timeout_s > 0 else None
         sends = self._broadcast()
-        wait_all(sends, r.backoff, deadline)  # delivered before the learner turns to its own block
+        wait_all(sends, r.send_backoff, deadline)  # delivered before the learner turns to its own block
         parts, counts = r.layout(ctx.size)
         offsets = np.concatenate([[0], np.cumsum(counts)])
         recv = np.zeros(int(offsets[-1]))
@@ -172,14 +180,14 @@ class MpiSync:
 
     def close(self) -> None:
         self.codec.pack_context(STOP, -1, None, out=self.round.ctx)
-        wait_all(self._broadcast(), self.round.backoff)
+        wait_all(self._broadcast(), self.round.send_backoff)
         self.runner.stop_members()
         self.runner.actor.close()
 
 
-def serve_sync(runner: Runner, leaders, codec: Codec, world_rank: int) -> None:
+def serve_sync(runner: Runner, leaders, codec: Codec, world_rank: int, bell: Bell | None = None) -> None:
     """An actor's loop under sync: each round, run my block and send it back; until STOP."""
-    r = _Round(runner, leaders, codec, world_rank)
+    r = _Round(runner, leaders, codec, world_rank, bell)
     while True:
         kind, job, ctx = r.receive()
         if kind == STOP:
