@@ -27,7 +27,10 @@ def direction(seed: int, iteration: int, k: int, size: int) -> np.ndarray:
 
 def directions(seed: int, iteration: int, ks, size: int) -> np.ndarray:
     """Stacked delta_k for direction ids ``ks``, shape (len(ks), size)."""
-    return np.stack([direction(seed, iteration, int(k), size) for k in ks]) if len(ks) else np.zeros((0, size))
+    out = np.empty((len(ks), size))
+    for row, k in zip(out, ks):
+        generator(seed, DIRECTION, iteration, int(k)).standard_normal(out=row)
+    return out
 
 
 def env_seed(seed: int, iteration: int, k: int, episode: int) -> int:

@@ -92,11 +92,10 @@ class Candidates:
     def params(self, indices) -> np.ndarray:
         """theta ± sigma·delta_k for candidate indices, shape (len(indices), P)."""
         indices = np.asarray(indices, dtype=np.int64)
-        ks = indices // 2
-        unique, inverse = np.unique(ks, return_inverse=True)
-        deltas = noise.directions(self.seed, self.iteration, unique, len(self.theta))[inverse]
-        signs = np.where(indices % 2 == 0, 1.0, -1.0)[:, None]
-        return self.theta + signs * self.noise * deltas
+        row = {k: i for i, k in enumerate(dict.fromkeys((indices // 2).tolist()))}  # direction -> row
+        deltas = noise.directions(self.seed, self.iteration, list(row), len(self.theta))
+        signs = (1.0 - 2.0 * (indices % 2))[:, None]
+        return self.theta + signs * self.noise * deltas[[row[k] for k in (indices // 2).tolist()]]
 
     def env_seeds(self, indices, episode: int) -> list[int]:
         """Env seed of each candidate for one episode; a ± pair (or, if shared, every candidate) shares it."""

@@ -3,15 +3,31 @@
 It stands in for an expensive simulation when measuring how workflows scale: a step sleeps
 ``step_ms`` (or spins, to load a core), and episodes last ``min_length``..``max_length`` steps,
 drawn per episode from the reset seed (equal bounds: fixed length). The dynamics are a small
-stable linear system with a quadratic cost, so policies do learn on it.
+stable linear system with a quadratic cost, so policies do learn on it; only the start state
+and the length are random.
+
+With ``step_ms = 0`` it measures the framework's own cost, so the env itself must be nearly
+free: a reset seeds by a 64-bit integer hash (SplitMix64) instead of Gymnasium's
+``np_random`` (a SeedSequence per reset would cost more than a one-step episode's rollout).
 """
 
 from __future__ import annotations
 
+import secrets
 import time
 
 import gymnasium as gym
 import numpy as np
+
+MASK64 = 2**64 - 1
+
+
+def mix64(z: int) -> int:
+    """SplitMix64: a 64-bit integer hash with good avalanche (counter-based random numbers)."""
+    z = (z + 0x9E3779B97F4A7C15) & MASK64
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    return z ^ (z >> 31)
 
 
 class LatencyEnv(gym.Env):
@@ -34,23 +50,32 @@ class LatencyEnv(gym.Env):
         self._b = 0.2 * coupling
         self._x = np.zeros(obs_dim)
         self._t, self._length = 0, min_length
+        self._key: int | None = None
         self._overslept = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        self._x = self.np_random.uniform(-0.8, 0.8, self._x.shape)
-        self._length = int(self.np_random.integers(self.min_length, self.max_length + 1))
+        if seed is not None:
+            self._key = mix64(int(seed) & MASK64)
+        elif self._key is None:
+            self._key = mix64(secrets.randbits(64))
+        else:  # unseeded: the next episode of this env's stream
+            self._key = mix64(self._key)
+        k, d = self._key, len(self._x)
+        unit = [(mix64(k + i) >> 11) * 2.0**-52 - 1.0 for i in range(d)]  # in [-1, 1)
+        self._x = 0.8 * np.array(unit)
+        self._length = self.min_length + mix64(k + d) % (self.max_length - self.min_length + 1)
         self._t = 0
         return self._x.copy(), {"episode_length": self._length}
 
     def step(self, action):
         self._cost()
-        a = np.minimum(np.maximum(action, -1.0), 1.0)
-        reward = -float(self._x @ self._x) - 0.1 * float(a @ a)
-        x = 0.95 * self._x + self._b @ a + 0.02 * self.np_random.standard_normal(len(self._x))
-        self._x = np.minimum(np.maximum(x, -1.0), 1.0)
+        a = np.asarray(action, dtype=np.float64).clip(-1.0, 1.0)
+        reward = -(self._x.dot(self._x) + 0.1 * a.dot(a))
+        x = self._b.dot(a)
+        x += 0.95 * self._x
+        self._x = x.clip(-1.0, 1.0)
         self._t += 1
-        return self._x.copy(), reward, False, self._t >= self._length, {}
+        return self._x.copy(), float(reward), False, self._t >= self._length, {}
 
     def _cost(self) -> None:
         """Spend ``step_ms``: spin, or sleep and repay the OS's oversleep on the next steps.
