@@ -51,15 +51,32 @@ WORKLOADS = {
 }
 
 
-def run(args: list[str], procs: int, out: Path) -> list[dict]:
-    """One training run; its metrics rows."""
+def run(args: list[str], procs: int, out: Path) -> tuple[list[dict], list[dict]]:
+    """One training run; its metrics and timing rows."""
     cmd = [sys.executable, "-m", "exarl.cli", "train", *args, "--out", str(out), "--quiet", "-n", str(procs)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     res = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
-    with open(out / "metrics.csv", newline="") as f:
-        return [{k: float(v) if v else None for k, v in row.items()} for row in csv.DictReader(f)]
+    return [_numbers(out / name) for name in ("metrics.csv", "timing.csv")]
+
+
+def _numbers(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return [{k: _float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def _float(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text or None
+
+
+def rollout_per_iteration(timing: list[dict]) -> float:
+    """Seconds of rollout per iteration summed over ranks, after the first iteration."""
+    later = [r for r in timing if r["iteration"] > 1]
+    return sum(r["rollout_s"] for r in later) / max(1, len({r["iteration"] for r in later}))
 
 
 def cpu_ticks() -> tuple[int, int]:
@@ -114,13 +131,15 @@ def main() -> None:
             out = Path(tempfile.mkdtemp(prefix=f"{workload}-{label.replace(' ', '').replace('=', '')}-{actors}-", dir=tmp))
             out.rmdir()  # a fresh path for the run directory
             steal0, total0 = cpu_ticks()
-            rate, per_iter = throughput(run(flags, procs, out))
+            metrics, timing = run(flags, procs, out)
+            rate, per_iter = throughput(metrics)
             steal1, total1 = cpu_ticks()
             steal = (steal1 - steal0) / max(total1 - total0, 1)
             print(f"{workload:9s} {label:9s} actors {actors:2d} ranks {procs:2d}: {rate:9.0f} steps/s, "
                   f"{1000 * per_iter:8.1f} ms/iteration, steal {100 * steal:.0f} %", flush=True)
             return {"workload": workload, "workflow": label, "actors": actors, "ranks": procs,
-                    "steps_per_s": rate, "s_per_iteration": per_iter, "round": 0, "steal": steal}
+                    "steps_per_s": rate, "s_per_iteration": per_iter, "round": 0, "steal": steal,
+                    "rollout_s": rollout_per_iteration(timing)}
 
         def point(*spec):
             records.append(measure(*spec))
@@ -142,7 +161,8 @@ def main() -> None:
                         records.append({**rec, "round": i})
         if "overhead" in args.workloads:
             zero_cost = latency((1, 1), step_ms=0.0)
-            point("overhead", "sync", "sync", 0, 2, zero_cost, 32, 40 if not args.quick else 10)  # a core per rank
+            for ranks in (1, 2):  # the serial algorithm, and a core per rank
+                point("overhead", "sync", "sync", 0, ranks, zero_cost, 32, 40 if not args.quick else 10)
             for label, workflow, s in flavours[:3]:
                 point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32,
                       40 if not args.quick else 10)
@@ -150,7 +170,7 @@ def main() -> None:
         with open(RESULTS / "scaling.csv", newline="") as f:  # keep the other workloads' last results
             kept = [{k: _parse(k, v) for k, v in row.items()} for row in csv.DictReader(f)
                     if row["workload"] not in args.workloads]
-        records = [{"round": 0, "steal": None, **r} for r in kept] + records
+        records = [{"round": 0, "steal": None, "rollout_s": None, **r} for r in kept] + records
 
     for rec in records:
         same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]
@@ -204,10 +224,15 @@ def report(records: list[dict], top: int, s: int) -> None:
         if ra and rb:
             lines.append(f"- variable, {top} actors: {a} / {b} = {ra['steps_per_s'] / rb['steps_per_s']:.2f} "
                          f"(target >= 0.9)")
+    cores = os.cpu_count() or 1
     for r in records:
         if r["workload"] == "overhead":
+            busy = min(cores, r["actors"])
+            split = "" if r.get("rollout_s") is None else (
+                f"; the ranks' rollouts (candidate set-up, env, policy) add up to {1000 * r['rollout_s']:.2f} ms, "
+                f"{1000 * r['rollout_s'] / busy:.2f} ms spread over {busy} cores")
             lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = 32, zero-cost env: "
-                         f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5)")
+                         f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5 at 16 ranks){split}")
     for label in dict.fromkeys(r["workflow"] for r in records if r["workload"] == "lunar"):
         ratios = [r["speedup"] for r in records if (r["workload"], r["workflow"], r["actors"]) == ("lunar", label, 2)]
         lines.append(f"- LunarLanderContinuous-v3, {label}: 2 actors = {statistics.median(ratios):.2f} x 1 actor, "

@@ -28,6 +28,7 @@ from exarl.normalizer import ObsNormalizer, RunningStats
 from exarl.runs import RunDir
 from exarl.workflows import blocks, combine
 from exarl.workflows.comm import check_launch
+from exarl.workflows.dynamic import TaskSizer
 from exarl.workflows.tasks import EVAL, STOP, TRAIN, Codec, EvalSpec, ahead, cut
 
 EXARL = [sys.executable, "-m", "exarl.cli"]
@@ -140,6 +141,24 @@ def test_tasks_and_lookahead():
     later = ahead(cand, 2)
     assert later.iteration == 6 and later.theta is cand.theta
     assert later.env_seeds([0], 0) == Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0).env_seeds([0], 0)
+
+
+def test_task_size_grows_only_while_tasks_are_too_cheap():
+    sizer = TaskSizer(base=1, largest=5, adaptive=True, min_task_s=2e-3)
+    assert sizer.size == 1 and sizer.largest == 5  # nothing measured yet
+    sizer.observe(4, 2e-3)  # 0.5 ms per candidate: a 2 ms task needs 4
+    assert sizer.size == 4
+    sizer.observe(60, 1e-3)  # nearly free: capped so every actor still gets a task
+    assert sizer.size == 5
+    slow = TaskSizer(base=2, largest=8, adaptive=True)
+    slow.observe(2, 0.5)  # real rollouts: keep the small, balancing size
+    assert slow.size == 2
+    fixed = TaskSizer(base=3, largest=8, adaptive=False)  # train.task_size set
+    fixed.observe(8, 1e-6)
+    assert fixed.size == 3 and fixed.largest == 3
+    paired = TaskSizer(base=2, largest=5, adaptive=True, even=True)  # bounded staleness: whole +/- pairs
+    paired.observe(10, 3e-3)
+    assert paired.size == 6 and paired.largest == 6
 
 
 def test_strip_procs():

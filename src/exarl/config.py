@@ -83,7 +83,8 @@ class TrainConfig:
     keep_checkpoints: int = 3
     """Number of most recent checkpoints kept."""
     batch: int = 0
-    """Candidates stepped together in one process (0 = all of this actor's candidates)."""
+    """Candidates stepped together in one process (0 = all of this actor's candidates: its block
+    under sync, its largest task under async/rma)."""
     workflow: str = "sync"
     """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks: a learner and >= 1 actor)."""
     procs_per_env: int = 1
@@ -94,8 +95,9 @@ class TrainConfig:
     (0 = exact ARS). With s > 0 idle actors start the next iterations' candidates around the
     current theta instead of waiting for the slowest rollout of this one."""
     task_size: int = 0
-    """async/rma: candidates per task (0 = about 2N / (4 x actors); even when max_staleness > 0,
-    so a +/- pair is evaluated at one theta)."""
+    """async/rma: candidates per task (0 = adaptive: about 2N / (4 x actors), grown up to
+    2N / actors while measured rollouts would make a task last under 2 ms); even when
+    max_staleness > 0, so a +/- pair is evaluated at one theta."""
     task_timeout_s: float = 0.0
     """MPI workflows: stop the run, naming the rank and task, if a task takes longer than this
     (0 = no limit)."""

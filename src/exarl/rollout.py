@@ -36,13 +36,13 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
                  seeds: Sequence[int], reward_shift: float = 0.0) -> EpisodeBatch:
     """One episode on each of the first n = len(seeds) copies, copy i driven by candidate i.
 
-    The pool's remaining copies (a last, partial batch) are reset with a repeated seed but never
-    stepped. Recurrent state is reset first, so nothing leaks between rollouts.
+    The pool's remaining copies (a last, partial batch) sit the episode out. Recurrent state is
+    reset first, so nothing leaks between rollouts.
     """
     k, n = pool.num_envs, len(seeds)
     if not 0 < n <= k:
         raise ValueError(f"{n} seeds for a pool of {k}")
-    obs = pool.reset(list(seeds) + [seeds[-1]] * (k - n))
+    obs = pool.reset(list(seeds))
     net.reset()
     trace = _Trace(k, obs.shape[1])
     active = np.arange(k) < n

@@ -95,6 +95,8 @@ class LoadSheddingEnv:
         return Scenario(bus, self.fault_start, duration, seed=seed)
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """One scenario per seed; the copies past len(seeds) repeat the last one (one array step runs all)."""
+        seeds = list(seeds) + [seeds[-1]] * (self.num_envs - len(seeds))
         return self.reset_to([self.scenario(int(s)) for s in seeds])
 
     def reset_to(self, scenarios: Sequence[Scenario]) -> np.ndarray:

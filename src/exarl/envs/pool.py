@@ -1,7 +1,7 @@
 """K copies of an environment stepped together, so the policy forward is one batched call.
 
-A :class:`Pool` is the one interface rollouts use. ``reset(seeds)`` starts K episodes, each a
-pure function of its seed; ``step(actions, active)`` advances the episodes flagged active and
+A :class:`Pool` is the one interface rollouts use. ``reset(seeds)`` starts up to K episodes,
+each a pure function of its seed; ``step(actions, active)`` advances the episodes flagged active and
 reports per-copy reward and whether that episode has ended. A batched simulator implements
 the interface directly (all K in one array step); :class:`ListPool` adapts K ordinary
 Gymnasium envs.
@@ -21,7 +21,9 @@ class Pool(Protocol):
     action_space: gym.Space
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
-        """Start one episode per copy; returns observations (K, obs_dim)."""
+        """Start one episode on each of the first n = len(seeds) <= K copies; observations (K, obs_dim).
+
+        The other copies sit this episode out (never stepped; their rows are unspecified)."""
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step the active copies: (obs (K, obs_dim), reward (K,), done (K,) bool).
@@ -45,7 +47,7 @@ class ListPool:
         self._done = np.ones(k, dtype=bool)
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
-        for i, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
+        for i, (env, seed) in enumerate(zip(self.envs[:len(seeds)], seeds, strict=True)):
             self._obs[i] = env.reset(seed=int(seed))[0]
         self._done[:] = False
         return self._obs

@@ -76,6 +76,35 @@ class Transport(Protocol):
     def shutdown(self) -> None: ...
 
 
+class TaskSizer:
+    """Candidates per task: ``base``, or (adaptive) grown up to ``largest`` while tasks are cheap.
+
+    Small tasks balance the load; each also costs a round trip and a rollout set-up. When the
+    measured rollout time per candidate is so small that a ``base``-sized task would last under
+    ``min_task_s``, tasks grow until they last that long (never past ``largest``, which still
+    gives every actor a task). With bounded staleness sizes stay even (a +/- pair shares theta).
+    """
+
+    def __init__(self, base: int, largest: int, adaptive: bool, even: bool = False, min_task_s: float = 2e-3):
+        self.base, self.adaptive, self.even = base, adaptive, even
+        self.largest = max(base, largest + largest % 2 if even else largest) if adaptive else base
+        """The largest size it may choose (actors size their env pools for it)."""
+        self.min_task_s = min_task_s
+        self._candidates, self._seconds = 0, 0.0
+
+    def observe(self, candidates: int, rollout_s: float) -> None:
+        self._candidates += candidates
+        self._seconds += rollout_s
+
+    @property
+    def size(self) -> int:
+        if not self.adaptive or self._candidates == 0 or self._seconds <= 0:
+            return self.base
+        per_candidate = self._seconds / self._candidates
+        n = min(self.largest, max(self.base, int(np.ceil(self.min_task_s / per_candidate))))
+        return n + n % 2 if self.even else n
+
+
 @dataclass
 class _Iteration:
     size: int
@@ -93,9 +122,11 @@ class DynamicLearner:
     """A Workflow over a Transport (see the module docstring)."""
 
     def __init__(self, transport: Transport, obs_dim: int, n_actors: int, roles: dict[int, str],
-                 max_staleness: int = 0, task_size: int = 1, iterations: int = 0, timeout_s: float = 0.0):
+                 max_staleness: int = 0, sizer: TaskSizer | None = None, iterations: int = 0,
+                 timeout_s: float = 0.0):
         self.transport, self.obs_dim, self.n_actors = transport, obs_dim, n_actors
-        self.s, self.task_size, self.iterations, self.timeout_s = max_staleness, task_size, iterations, timeout_s
+        self.s, self.iterations, self.timeout_s = max_staleness, iterations, timeout_s
+        self.sizer = sizer or TaskSizer(1, 1, adaptive=False)
         self.timing = TimingBook(roles)
         self.jobs: dict[int, Job] = {}
         self.work: dict[int, _Iteration] = {}
@@ -161,7 +192,7 @@ class DynamicLearner:
             if cur is None or cur != prev + 1:
                 ranges.append((start, int(prev) + 1))
                 start = None if cur is None else int(cur)
-        tasks = cut(ranges, self.task_size, even=self.s > 0)
+        tasks = cut(ranges, self.sizer.size, even=self.s > 0)
         for a, b in tasks:
             work.assigned[a:b] = True
         self._post(TRAIN, candidates, tasks, speculative)
@@ -219,6 +250,7 @@ class DynamicLearner:
                 work.done[rep.start:rep.stop] = True
                 work.parts.append(rep.partial)
                 work.got += rep.stop - rep.start
+                self.sizer.observe(rep.stop - rep.start, rep.rollout_s)
             else:
                 self._eval[job.id].append(rep.partial)
 

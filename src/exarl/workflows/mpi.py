@@ -14,22 +14,30 @@ from exarl.config import Config
 from exarl.workflows.beacon import Beacon
 from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Layout
+from exarl.workflows.dynamic import DynamicLearner, TaskSizer
 from exarl.workflows.tasks import Codec, Runner
 
 
 def task_size(config: Config, n_actors: int) -> int:
-    """Candidates per async/rma task (``train.task_size``, or about 2N / (4 x actors))."""
+    """Candidates per async/rma task (``train.task_size``, or about 2N / (4 x actors) to start with)."""
     t, two_n = config.train, 2 * config.agent.n_directions
     n = t.task_size or max(1, two_n // (4 * n_actors))
     return n + n % 2 if t.max_staleness > 0 else n
+
+
+def task_sizer(config: Config, n_actors: int) -> TaskSizer:
+    """``train.task_size``, or (0) a size that grows while tasks are too cheap to pay their way."""
+    t, two_n = config.train, 2 * config.agent.n_directions
+    return TaskSizer(task_size(config, n_actors), -(-two_n // n_actors), adaptive=t.task_size == 0,
+                     even=t.max_staleness > 0)
 
 
 def start(config: Config, world: Any):
     layout = Layout.of(world, config)
     t, two_n = config.train, 2 * config.agent.n_directions
     sync = t.workflow == "sync"
-    per_task = -(-two_n // layout.n_actors) if sync else task_size(config, layout.n_actors)
-    batch = t.batch or per_task
+    sizer = None if sync else task_sizer(config, layout.n_actors)
+    batch = t.batch or (-(-two_n // layout.n_actors) if sync else sizer.largest)
     actor = Actor(config, batch, comm=layout.group) if not layout.is_learner or sync else None
     spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
     policy, _ = build_policy(config, *spaces)
@@ -61,7 +69,6 @@ def start(config: Config, world: Any):
         _serve(actor, serve_sync, runner, leaders, codec, me, bell)
         return None
 
-    from exarl.workflows.dynamic import DynamicLearner
 
     if t.workflow == "async":
         from exarl.workflows.async_ import AsyncTransport, serve_async
@@ -78,7 +85,7 @@ def start(config: Config, world: Any):
             return None
         transport = RmaTransport(leaders, codec, world_ranks, max_rows, max_rows, slots, bell)
     return DynamicLearner(transport, codec.obs_dim, layout.n_actors, roles, t.max_staleness,
-                          task_size(config, layout.n_actors), t.iterations, t.task_timeout_s)
+                          sizer, t.iterations, t.task_timeout_s)
 
 
 def _serve(actor: Actor, loop, *args) -> None:
