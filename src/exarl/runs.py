@@ -125,13 +125,11 @@ class RunDir:
             f.flush()
 
     def append_timing(self, rows: list[dict]) -> None:
-        new = not self.timing_path.exists()
         out = io.StringIO()
-        writer = csv.DictWriter(out, TIMING, extrasaction="ignore")
-        if new:
-            writer.writeheader()
-        for row in rows:
-            writer.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+        writer = csv.writer(out)
+        if not self.timing_path.exists():
+            writer.writerow(TIMING)
+        writer.writerows([f"{row[k]:.6f}" if isinstance(row[k], float) else row[k] for k in TIMING] for row in rows)
         with open(self.timing_path, "a") as f:
             f.write(out.getvalue())
 

@@ -47,5 +47,8 @@ def combine(partials: Sequence[Partial], size: int, obs_dim: int) -> Results:
 
 
 def blocks(n: int, parts: int) -> list[np.ndarray]:
-    """Split range(n) into ``parts`` contiguous blocks, sizes differing by at most one."""
-    return [np.asarray(b, dtype=np.int64) for b in np.array_split(np.arange(n), parts)]
+    """Split range(n) into ``parts`` contiguous blocks, sizes differing by at most one (the
+    first n mod parts blocks one longer, as ``np.array_split``)."""
+    size, longer = divmod(n, parts)
+    starts = [a * size + min(a, longer) for a in range(parts + 1)]
+    return [np.arange(starts[a], starts[a + 1], dtype=np.int64) for a in range(parts)]

@@ -67,6 +67,7 @@ class _Round:
         self.bell = bell
         self.backoff, self.send_backoff = Backoff(bell=bell), Backoff()
         self._idle = self._comm = 0.0
+        self._layouts: dict[int, tuple[list[np.ndarray], np.ndarray]] = {}
 
     def receive(self) -> tuple[int, int, Candidates | EvalSpec | None]:
         """Actors: wait for the learner's next context."""
@@ -74,9 +75,12 @@ class _Round:
         return self.codec.unpack_context(self.ctx)
 
     def layout(self, size: int) -> tuple[list[np.ndarray], np.ndarray]:
-        parts = blocks(size, self.size)
-        counts = np.array([self.codec.result_size(len(b)) + ERROR_ROOM for b in parts], dtype=np.int64)
-        return parts, counts
+        """Every rank's block of a job of ``size`` candidates (or episodes), and its result length."""
+        if size not in self._layouts:
+            parts = blocks(size, self.size)
+            counts = np.array([self.codec.result_size(len(b)) + ERROR_ROOM for b in parts], dtype=np.int64)
+            self._layouts[size] = parts, counts
+        return self._layouts[size]
 
     def run_block(self, kind: int, job: int, ctx) -> tuple[np.ndarray, float]:
         """This rank's block of the job, packed as its result (or the error it raised); rollout seconds."""

@@ -173,8 +173,8 @@ class Codec:
         return buf
 
     def unpack_result(self, buf: np.ndarray) -> Report:
-        status, kind, job, start, stop, rank, nbytes, _ = (int(v) for v in buf[:8].view(np.int64))
-        times = [float(v) for v in buf[8:11]]
+        status, kind, job, start, stop, rank, nbytes, _ = buf[:8].view(np.int64).tolist()
+        times = buf[8:11].tolist()
         report = Report(status, kind, job, start, stop, rank, *times)
         if status == ERROR:
             report.error = buf[RES_HEAD:].tobytes()[:nbytes].decode("utf-8", "replace")
