@@ -19,7 +19,7 @@ Targets: sync >= 0.9 P up to 16 actors on ``fixed``; async on ``variable`` >= 1.
 throughput at 16 actors; rma within 10 % of async; overhead <= 5 ms / iteration at 16 ranks;
 lunar at 2 actors >= 1.7 x 1 actor.
 
-Run ``python benchmarks/scaling.py`` (about 10 minutes on 2 cores; ``--quick`` for a smoke run).
+Run ``python benchmarks/scaling.py`` (about 20 minutes on 2 cores; ``--quick`` for a smoke run).
 Writes benchmarks/results/scaling.{csv,md,png}.
 """
 
@@ -28,11 +28,14 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import re
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 RESULTS = Path(__file__).parent / "results"
 ROOT = Path(__file__).resolve().parent.parent
@@ -108,7 +111,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--actors", type=int, nargs="+", default=[1, 2, 4, 8, 16])
     parser.add_argument("--directions", type=int, default=16, help="N for the latency sweeps (2N candidates)")
-    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--iterations", type=int, default=4, help="per run of the fixed-length sweep")
+    parser.add_argument("--variable-iterations", type=int, default=10,
+                        help="per run of the variable-length sweep (random lengths: more iterations, less noise)")
+    parser.add_argument("--target-iterations", type=int, default=40,
+                        help="per variable-length run at the most actors (the async / sync target)")
     parser.add_argument("--staleness", type=int, default=1, help="max_staleness of the extra async/rma runs")
     parser.add_argument("--rounds", type=int, default=5, help="back-to-back 1- and 2-actor lunar runs")
     parser.add_argument("--workloads", nargs="+", default=list(ALL_WORKLOADS), choices=ALL_WORKLOADS,
@@ -116,7 +123,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="actors 1 2 4, 3 iterations, N = 8")
     args = parser.parse_args()
     if args.quick:
-        args.actors, args.iterations, args.directions = [1, 2, 4], 3, 8
+        args.actors, args.iterations, args.variable_iterations, args.directions = [1, 2, 4], 3, 3, 8
+        args.target_iterations = 3
 
     # (workload, workflow label, workflow, staleness)
     flavours = [("sync", "sync", 0), ("async", "async", 0), ("rma", "rma", 0),
@@ -128,7 +136,7 @@ def main() -> None:
             flags = [*extra, *common(n_dirs, iterations), "--workflow", workflow]
             if s:
                 flags += ["--set", f"train.max_staleness={s}"]
-            out = Path(tempfile.mkdtemp(prefix=f"{workload}-{label.replace(' ', '').replace('=', '')}-{actors}-", dir=tmp))
+            out = Path(tempfile.mkdtemp(prefix=f"{workload}-{re.sub(r'[^a-z0-9]', '', label)}-{actors}-", dir=tmp))
             out.rmdir()  # a fresh path for the run directory
             steal0, total0 = cpu_ticks()
             metrics, timing = run(flags, procs, out)
@@ -139,7 +147,7 @@ def main() -> None:
                   f"{1000 * per_iter:8.1f} ms/iteration, steal {100 * steal:.0f} %", flush=True)
             return {"workload": workload, "workflow": label, "actors": actors, "ranks": procs,
                     "steps_per_s": rate, "s_per_iteration": per_iter, "round": 0, "steal": steal,
-                    "rollout_s": rollout_per_iteration(timing)}
+                    "rollout_s": rollout_per_iteration(timing), "directions": n_dirs}
 
         def point(*spec):
             records.append(measure(*spec))
@@ -151,7 +159,9 @@ def main() -> None:
                 if workload == "fixed" and s:
                     continue
                 for actors in args.actors:
-                    point(workload, label, workflow, s, actors, WORKLOADS[workload], args.directions, args.iterations)
+                    iterations = args.iterations if workload == "fixed" else \
+                        args.target_iterations if actors == max(args.actors) else args.variable_iterations
+                    point(workload, label, workflow, s, actors, WORKLOADS[workload], args.directions, iterations)
         if "lunar" in args.workloads:  # CPU-bound runs on shared cores: 1 and 2 actors back to back, repeated
             for label, workflow, s in flavours[:3]:
                 for i in range(args.rounds):
@@ -161,16 +171,18 @@ def main() -> None:
                         records.append({**rec, "round": i})
         if "overhead" in args.workloads:
             zero_cost = latency((1, 1), step_ms=0.0)
+            iterations = 40 if not args.quick else 10
             for ranks in (1, 2):  # the serial algorithm, and a core per rank
-                point("overhead", "sync", "sync", 0, ranks, zero_cost, 32, 40 if not args.quick else 10)
+                point("overhead", "sync", "sync", 0, ranks, zero_cost, 32, iterations)
+            # a core per rank with the per-rank share of 16 ranks (4 candidates): what 16 cores would see per rank
+            point("overhead", "sync, 4 per rank", "sync", 0, 2, zero_cost, 4, iterations)
             for label, workflow, s in flavours[:3]:
-                point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32,
-                      40 if not args.quick else 10)
+                point("overhead", label, workflow, s, 16 if workflow == "sync" else 15, zero_cost, 32, iterations)
     if set(args.workloads) != set(ALL_WORKLOADS) and (RESULTS / "scaling.csv").exists():
         with open(RESULTS / "scaling.csv", newline="") as f:  # keep the other workloads' last results
             kept = [{k: _parse(k, v) for k, v in row.items()} for row in csv.DictReader(f)
                     if row["workload"] not in args.workloads]
-        records = [{"round": 0, "steal": None, "rollout_s": None, **r} for r in kept] + records
+        records = [{"round": 0, "steal": None, "rollout_s": None, "directions": None, **r} for r in kept] + records
 
     for rec in records:
         same = [r for r in records if r["workload"] == rec["workload"] and r["workflow"] == rec["workflow"]
@@ -182,7 +194,7 @@ def main() -> None:
         writer = csv.DictWriter(f, list(records[0]))
         writer.writeheader()
         writer.writerows(records)
-    report(records, max(args.actors), args.staleness)
+    report(records, max(args.actors), args.staleness, args.directions)
     plot(records)
 
 
@@ -192,14 +204,30 @@ def _parse(key: str, value: str):
         return value
     if value == "":
         return None
-    return int(value) if key in ("actors", "ranks", "round") else float(value)
+    return int(value) if key in ("actors", "ranks", "round", "directions") else float(value)
 
 
 def _get(records, workload, workflow, actors):
     return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == (workload, workflow, actors)), None)
 
 
-def report(records: list[dict], top: int, s: int) -> None:
+def ideal_ratio(n_directions: int, actors: int, lo: int = 20, hi: int = 200, trials: int = 4000) -> float:
+    """Expected sync / async iteration time on ``variable`` with free messages: sync runs
+    contiguous blocks (a +/- pair shares its env seed, hence its length), async hands one
+    candidate at a time to the first idle actor. What a perfect scheduler without staleness gets."""
+    rng = np.random.default_rng(0)
+    sync = greedy = 0.0
+    for _ in range(trials):
+        lengths = np.repeat(rng.integers(lo, hi + 1, size=n_directions), 2)
+        sync += max(block.sum() for block in np.array_split(lengths, actors))
+        free = np.zeros(actors)
+        for length in lengths:
+            free[free.argmin()] += length
+        greedy += free.max()
+    return sync / greedy
+
+
+def report(records: list[dict], top: int, s: int, n_directions: int) -> None:
     lines = ["# Workflow scaling", "", "steal: share of CPU time the hypervisor took from this VM during the run.", "",
              "| workload | workflow | round | actors | ranks | steps/s | ms/iteration | speed-up | steal |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -219,6 +247,10 @@ def report(records: list[dict], top: int, s: int) -> None:
         if r and sync_v:
             lines.append(f"- variable, {top} actors: {label} / sync throughput = "
                          f"{r['steps_per_s'] / sync_v['steps_per_s']:.2f} (target for async >= 1.3)")
+    if sync_v:
+        lines.append(f"- variable, {top} actors: a perfect one-candidate-at-a-time scheduler without staleness "
+                     f"would get {ideal_ratio(n_directions, top):.2f} x sync on average (N = {n_directions}, "
+                     f"free messages; simulated)")
     for a, b in (("rma", "async"), (f"rma s={s}", f"async s={s}")):
         ra, rb = _get(records, "variable", a, top), _get(records, "variable", b, top)
         if ra and rb:
@@ -231,7 +263,7 @@ def report(records: list[dict], top: int, s: int) -> None:
             split = "" if r.get("rollout_s") is None else (
                 f"; the ranks' rollouts (candidate set-up, env, policy) add up to {1000 * r['rollout_s']:.2f} ms, "
                 f"{1000 * r['rollout_s'] / busy:.2f} ms spread over {busy} cores")
-            lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = 32, zero-cost env: "
+            lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = {r['directions'] or 32}, zero-cost env: "
                          f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5 at 16 ranks){split}")
     for label in dict.fromkeys(r["workflow"] for r in records if r["workload"] == "lunar"):
         ratios = [r["speedup"] for r in records if (r["workload"], r["workflow"], r["actors"]) == ("lunar", label, 2)]
