@@ -92,10 +92,11 @@ class Candidates:
     def params(self, indices) -> np.ndarray:
         """theta ± sigma·delta_k for candidate indices, shape (len(indices), P)."""
         indices = np.asarray(indices, dtype=np.int64)
-        row = {k: i for i, k in enumerate(dict.fromkeys((indices // 2).tolist()))}  # direction -> row
+        ks = (indices // 2).tolist()
+        row = {k: i for i, k in enumerate(dict.fromkeys(ks))}  # direction -> row of deltas
         deltas = noise.directions(self.seed, self.iteration, list(row), len(self.theta))
         signs = (1.0 - 2.0 * (indices % 2))[:, None]
-        return self.theta + signs * self.noise * deltas[[row[k] for k in (indices // 2).tolist()]]
+        return self.theta + signs * self.noise * deltas[[row[k] for k in ks]]
 
     def env_seeds(self, indices, episode: int) -> list[int]:
         """Env seed of each candidate for one episode; a ± pair (or, if shared, every candidate) shares it."""

@@ -1,8 +1,8 @@
 """K copies of an environment stepped together, so the policy forward is one batched call.
 
 A :class:`Pool` is the one interface rollouts use. ``reset(seeds)`` starts up to K episodes,
-each a pure function of its seed; ``step(actions, active)`` advances the episodes flagged active and
-reports per-copy reward and whether that episode has ended. A batched simulator implements
+each a pure function of its seed; ``step(actions, active)`` advances the episodes flagged
+active and reports per-copy reward and whether that episode has ended. A batched simulator implements
 the interface directly (all K in one array step); :class:`ListPool` adapts K ordinary
 Gymnasium envs.
 """

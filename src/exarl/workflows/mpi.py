@@ -18,18 +18,14 @@ from exarl.workflows.dynamic import DynamicLearner, TaskSizer
 from exarl.workflows.tasks import Codec, Runner
 
 
-def task_size(config: Config, n_actors: int) -> int:
-    """Candidates per async/rma task (``train.task_size``, or about 2N / (4 x actors) to start with)."""
-    t, two_n = config.train, 2 * config.agent.n_directions
-    n = t.task_size or max(1, two_n // (4 * n_actors))
-    return n + n % 2 if t.max_staleness > 0 else n
-
-
 def task_sizer(config: Config, n_actors: int) -> TaskSizer:
-    """``train.task_size``, or (0) a size that grows while tasks are too cheap to pay their way."""
+    """Candidates per async/rma task: ``train.task_size``, or (0) about 2N / (4 x actors) to start
+    with, grown while tasks are too cheap to pay for their round trip (even when staleness > 0)."""
     t, two_n = config.train, 2 * config.agent.n_directions
-    return TaskSizer(task_size(config, n_actors), -(-two_n // n_actors), adaptive=t.task_size == 0,
-                     even=t.max_staleness > 0)
+    base = t.task_size or max(1, two_n // (4 * n_actors))
+    even = t.max_staleness > 0
+    return TaskSizer(base + base % 2 if even else base, -(-two_n // n_actors), adaptive=t.task_size == 0,
+                     even=even)
 
 
 def start(config: Config, world: Any):
@@ -68,7 +64,6 @@ def start(config: Config, world: Any):
             return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s, bell)
         _serve(actor, serve_sync, runner, leaders, codec, me, bell)
         return None
-
 
     if t.workflow == "async":
         from exarl.workflows.async_ import AsyncTransport, serve_async
