@@ -12,8 +12,8 @@ Workloads:
 * ``lunar``    LunarLanderContinuous-v3 (CPU-bound), P = 1, 2 actors only. The cores of a shared
   machine are taken away at times (steal time), so 1 and 2 actors run back to back for
   ``--rounds`` rounds; each round's ratio is one measurement and the target uses their median;
-* ``overhead`` step_ms = 0 and one-step episodes at 16 ranks (and sync at 2, a core per
-  rank), N = 32: the framework's own cost per iteration (mean after the first).
+* ``overhead`` step_ms = 0 and one-step episodes at 16 ranks (and sync at 1 and 2, a core per
+  rank), N = 32: the framework's own cost per iteration (wall time, mean after the first).
 
 Targets: sync >= 0.9 P up to 16 actors on ``fixed``; async on ``variable`` >= 1.3 x sync
 throughput at 16 actors; rma within 10 % of async; overhead <= 5 ms / iteration at 16 ranks;
@@ -93,11 +93,12 @@ def cpu_ticks() -> tuple[int, int]:
 
 
 def throughput(rows: list[dict]) -> tuple[float, float]:
-    """(env steps / s, seconds / iteration) over the iterations after the first."""
+    """(env steps / s of rollout + update time, wall seconds / iteration with the learner's
+    bookkeeping) over the iterations after the first."""
     timed = rows[1:]
     steps = rows[-1]["env_steps"] - rows[0]["env_steps"]
     seconds = sum(r["rollout_s"] + r["update_s"] for r in timed)
-    return steps / seconds, seconds / len(timed)
+    return steps / seconds, (rows[-1]["wall_time_s"] - rows[0]["wall_time_s"]) / len(timed)
 
 
 def common(n_directions: int, iterations: int, seed: int = 0) -> list[str]:
