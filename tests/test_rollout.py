@@ -44,3 +44,22 @@ def test_finished_copies_stop_counting():
     returns, steps, _ = _returns(6, "mlp", EnvConfig("CartPole-v1"))
     assert len(set(steps.tolist())) > 1
     np.testing.assert_array_equal(returns, steps)
+
+
+def test_an_actor_pool_grows_with_its_tasks_and_gives_the_same_results():
+    from exarl.actor import Actor
+    from exarl.agents.ars import ARS, ARSParams
+    from exarl.config import load_config
+
+    config = load_config(None, ["env.id=exarl/Latency-v0", "env.kwargs={step_ms=0.0,min_length=2,max_length=9}",
+                                "policy.kind=linear", "agent.n_directions=4"])
+    growing, fixed = Actor(config, 1, max_batch=4), Actor(config, 4)
+    ars = ARS(ARSParams(n_params=growing.policy.n_params, n_directions=4))
+    candidates = ars.ask(ars.init(np.zeros(growing.policy.n_params), 0.02, 0.1, growing.obs_dim))
+    small = growing.run(candidates, [0])
+    assert growing.pool.num_envs == 1  # no copy built that a one-candidate task would leave idle
+    big = growing.run(candidates, range(1, 7))
+    assert growing.pool.num_envs == 4  # grown, but never past max_batch (6 candidates: two batches)
+    ref = fixed.run(candidates, range(7))
+    np.testing.assert_array_equal(np.concatenate([small.returns, big.returns]), ref.returns)
+    np.testing.assert_array_equal(np.concatenate([small.obs_sq, big.obs_sq]), ref.obs_sq)

@@ -67,13 +67,18 @@ def build_policy(config: Config, obs_space: gym.Space, action_space: gym.Space) 
 
 
 class Actor:
-    """Runs candidates ``batch`` at a time on a pool of that many env copies."""
+    """Runs candidates ``batch`` at a time on a pool of that many env copies.
 
-    def __init__(self, config: Config, batch: int, comm: Any = None):
-        self.config = config
+    With ``max_batch`` > ``batch`` the pool grows (rebuilt once per new size) when a task of
+    more candidates arrives, up to ``max_batch``: the env copies a rollout would leave idle are
+    never built, and their rows never cost a policy forward.
+    """
+
+    def __init__(self, config: Config, batch: int, comm: Any = None, max_batch: int | None = None):
+        self.config, self.comm = config, comm
         self.pool = make_pool(config.env, batch, comm=comm)
         self.policy, self.head = build_policy(config, self.pool.observation_space, self.pool.action_space)
-        self.batch = batch
+        self.batch, self.max_batch = batch, max(batch, max_batch or batch)
 
     @property
     def obs_dim(self) -> int:
@@ -82,6 +87,7 @@ class Actor:
     def run(self, candidates: Candidates, indices) -> Partial:
         """Every episode of every candidate in ``indices``; the return is the episode mean."""
         indices = np.asarray(indices, dtype=np.int64)
+        self._fit(len(indices))
         returns = np.zeros(len(indices))
         steps = np.zeros(len(indices), dtype=np.int64)
         obs_sum = np.zeros((len(indices), self.obs_dim))
@@ -109,6 +115,7 @@ class Actor:
         splits one evaluation over actors); episode e always starts from the same seed.
         """
         ids_all = range(episodes) if isinstance(episodes, int) else episodes
+        self._fit(len(ids_all))
         returns = []
         for start in range(0, len(ids_all), self.batch):
             ids = ids_all[start:start + self.batch]
@@ -117,6 +124,14 @@ class Actor:
             out = run_episodes(self.pool, net, self.head, normalizer, seeds)
             returns.extend(out.returns[:len(ids)])
         return np.array(returns)
+
+    def _fit(self, n: int) -> None:
+        """Grow the pool towards ``n`` copies (never past ``max_batch``)."""
+        size = min(n, self.max_batch)
+        if size > self.batch:
+            self.pool.close()
+            self.pool = make_pool(self.config.env, size, comm=self.comm)
+            self.batch = size
 
     def _bind(self, params: np.ndarray):
         """Bind params, padded to the pool size by repeating the last row."""

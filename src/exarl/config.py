@@ -84,7 +84,7 @@ class TrainConfig:
     """Number of most recent checkpoints kept."""
     batch: int = 0
     """Candidates stepped together in one process (0 = all of this actor's candidates: its block
-    under sync, its largest task under async/rma)."""
+    under sync, its task under async/rma)."""
     workflow: str = "sync"
     """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks: a learner and >= 1 actor)."""
     procs_per_env: int = 1

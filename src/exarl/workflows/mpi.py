@@ -33,8 +33,9 @@ def start(config: Config, world: Any):
     t, two_n = config.train, 2 * config.agent.n_directions
     sync = t.workflow == "sync"
     sizer = None if sync else task_sizer(config, layout.n_actors)
-    batch = t.batch or (-(-two_n // layout.n_actors) if sync else sizer.largest)
-    actor = Actor(config, batch, comm=layout.group) if not layout.is_learner or sync else None
+    batch = t.batch or (-(-two_n // layout.n_actors) if sync else sizer.base)
+    grow_to = None if t.batch or sync else sizer.largest
+    actor = Actor(config, batch, comm=layout.group, max_batch=grow_to) if not layout.is_learner or sync else None
     spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
     policy, _ = build_policy(config, *spaces)
     codec = Codec(policy.n_params, policy.obs_dim)
