@@ -8,8 +8,8 @@ receiver sleeps in ``select`` until it is rung (or a fallback timeout passes). A
 hint: the message itself always travels by MPI, and a lost or spurious ring costs one poll.
 
 Bells are used when every rank of the communicator runs on one Linux host (abstract socket
-names); elsewhere (a cluster, with a core per rank) waits poll as before. ``EXARL_BELLS=0``
-turns them off.
+names) and a test ring gets through to every rank; elsewhere (a cluster, with a core per rank)
+waits poll as before. ``EXARL_BELLS=0`` turns them off.
 """
 
 from __future__ import annotations
@@ -49,8 +49,14 @@ class Bell:
             sock.close()
             return None
         sock.setblocking(False)
+        bell = cls(sock, peers)
         comm.Barrier()  # every bell is bound before anyone rings
-        return cls(sock, peers)
+        bell.ring((comm.Get_rank() + 1) % comm.Get_size())  # can rings get through (one network namespace)?
+        comm.Barrier()
+        if not all(comm.allgather(bell.sleep(1.0) > 0)):
+            sock.close()
+            return None
+        return bell
 
     def ring(self, rank: int) -> None:
         """Wake ``rank`` (after sending it a message). A full queue means it is rung already."""
