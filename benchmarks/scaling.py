@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exarl.workflows import blocks
+
 RESULTS = Path(__file__).parent / "results"
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -47,9 +49,10 @@ def latency(lengths: tuple[int, int], step_ms: float = 1.0) -> list[str]:
 
 
 ALL_WORKLOADS = ("fixed", "variable", "lunar", "overhead")
+VARIABLE_LENGTHS = (20, 200)
 WORKLOADS = {
     "fixed": latency((200, 200)),
-    "variable": latency((20, 200)),
+    "variable": latency(VARIABLE_LENGTHS),
     "lunar": ["--env", "LunarLanderContinuous-v3"],
 }
 
@@ -212,15 +215,16 @@ def _get(records, workload, workflow, actors):
     return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == (workload, workflow, actors)), None)
 
 
-def ideal_ratio(n_directions: int, actors: int, lo: int = 20, hi: int = 200, trials: int = 4000) -> float:
+def ideal_ratio(n_directions: int, actors: int, trials: int = 4000) -> float:
     """Expected sync / async iteration time on ``variable`` with free messages: sync runs
     contiguous blocks (a +/- pair shares its env seed, hence its length), async hands one
     candidate at a time to the first idle actor. What a perfect scheduler without staleness gets."""
+    lo, hi = VARIABLE_LENGTHS
     rng = np.random.default_rng(0)
     sync = greedy = 0.0
     for _ in range(trials):
         lengths = np.repeat(rng.integers(lo, hi + 1, size=n_directions), 2)
-        sync += max(block.sum() for block in np.array_split(lengths, actors))
+        sync += max(lengths[block].sum() for block in blocks(len(lengths), actors))
         free = np.zeros(actors)
         for length in lengths:
             free[free.argmin()] += length
