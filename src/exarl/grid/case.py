@@ -20,6 +20,12 @@ the motor (PSS/E semantics: 1.0, the whole load). GridPACK/HADREC, for the canon
 39-bus case, instead put 43 % of a single aggregate bus load on the motor (a constant
 in their code, not in the dyr file); our ``ieee39_gridpack`` case file says 0.43
 explicitly.
+
+Machine bases: ``Generators.mbase`` is the base of every dynamic machine parameter (PSS/E:
+the raw MBASE). ``ieee39_gridpack`` carries GridPACK's machine bases instead: its GENSAL
+``load()`` raises MBASE to 1.2·|S| of the power-flow output where that exceeds it, which
+moves generators 30 and 31 from 300 / 612 to 371.07 / 894.12 MVA (raw values and the rule in
+the case's ``provenance["machine_bases"]``; ``tools/make_cases.py``).
 """
 
 from __future__ import annotations

@@ -3,17 +3,35 @@
 Row convention of those files: row ``t = (k+1)·dt`` is the corrector-stage network solution
 of step k; a switching instant shows the left limit — the same as ``Simulator.trace()``.
 
-Reproducing GridPACK's machine response needs one setting of theirs: the GridPACK build that
-produced the runs evidently raised a machine's MBASE when its power-flow |S| exceeded it
-(generators 30 and 31 here). The factor 1.2·|S| was found by fitting the faulted response
-(rotor speeds then match to 8e-4 pu, 1.5e-3 without); it is a fit, not a rule found in
-GridPACK's source, and it is applied for this comparison only — exarl's simulator keeps the
-raw MBASE.
+The comparison runs the shipped case ``ieee39_gridpack`` itself — the case the RL environment
+runs — with its motors or without them (the ``nomotor_*`` runs). Nothing is adjusted here.
+
+Machine bases. The GridPACK build of the runs raises a machine's MBASE when its power-flow
+output exceeds it: ``GensalGenerator::load()`` (GridOPTICS/GridPACK,
+``src/applications/modules/dynamic_simulation_full_y/model_classes/gensal.cpp``; GENROU
+alike) does ``tmp = sqrt(p_pg*p_pg + p_qg*p_qg); if (tmp > MBase) MBase = tmp*1.2;`` with
+``p_pg, p_qg`` the power-flow solution that ``transferPFtoDS`` copies into GENERATOR_PG/QG.
+Here that moves generator 30 from 300 to 371.07 MVA (|S| = 309.2 MVA) and 31, the slack,
+from 612 to 894.12 MVA (|S| = 745.1 MVA): 1.24x and 1.46x the inertia H·MBASE, a stiffer
+X''d on the system base, more governor headroom. The raw and dyr files carry the plain
+values (300 and 612 MVA in every variant; what "slackmvachange" changes against the RLGC v33
+raw is generator 39's MBASE, 2000 instead of 100 MVA, and |S| = 1009 MVA stays below it).
+PSS/E keeps the raw MBASE, and GridPACK itself dropped the rule in 2026 ("Do not auto-adjust
+MBASE when |Sgen| > MBASE; this is valid operation"), so it is GridPACK's convention, not the
+data's. ``tools/make_cases.py`` writes it into ``ieee39_gridpack`` (the case is GridPACK's,
+as the paper ran it) and records raw and new values in ``provenance["machine_bases"]``. With
+it the rotor speeds agree to 2e-5 pu during the bus-4 fault (3e-3 pu with the raw bases).
+
+What still differs: after clearing, rotor speeds by up to 8e-4 pu without motors — GridPACK's
+GENSAL of that build leaves the speed factor out of the subtransient EMF (``Vd = -Psiqpp;``
+``// * (1 + x2w_0)``), exarl keeps the PSS/E form (with GridPACK's form the difference falls
+to 8e-5 pu). With motors, everything after clearing: GridPACK trips 80 % of the bus-504
+motor thermally during the fault from a current estimate at V ≈ 0, ours does not (see
+:mod:`exarl.grid.models.acmtblu1`).
 """
 
 from __future__ import annotations
 
-import copy
 import csv
 import dataclasses
 import gzip
@@ -22,7 +40,6 @@ from pathlib import Path
 import numpy as np
 
 from exarl.grid.case import Case, load_case
-from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.scenario import Scenario
 from exarl.grid.simulator import Simulator
 
@@ -38,14 +55,11 @@ def read_run(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 def gridpack_case(motors: bool = True) -> Case:
-    """The canonical case as GridPACK ran it (MBASE raised to 1.2·|S| where exceeded)."""
+    """The shipped ``ieee39_gridpack`` case (GridPACK's machine bases are in it), optionally
+    without its ACMTBLU1 motors (every load then constant admittance, as in ``nomotor_*``)."""
     case = load_case("ieee39_gridpack")
     if not motors:
         case = dataclasses.replace(case, dynamics=[r for r in case.dynamics if r.model != "ACMTBLU1"])
-    s = np.abs(solve_power_flow(case).s_gen) * case.base_mva
-    case = copy.deepcopy(case)
-    over = s > case.generators.mbase
-    case.generators.mbase[over] = 1.2 * s[over]
     return case
 
 
