@@ -53,7 +53,7 @@ def test_tell_applies_update_to_top_directions_and_decays():
     assert metrics["return_max"] == 5.0
 
 
-def test_candidates_are_theta_plus_minus_sigma_delta_with_shared_env_seeds():
+def test_candidates_are_theta_plus_minus_sigma_delta_with_paired_env_seeds():
     agent, state = _agent()
     state.theta[:] = [1.0, 2.0, 3.0]
     cands = agent.ask(state)
@@ -62,19 +62,27 @@ def test_candidates_are_theta_plus_minus_sigma_delta_with_shared_env_seeds():
         delta = noise.direction(7, 0, k, 3)
         np.testing.assert_allclose(params[2 * k], state.theta + 0.1 * delta)
         np.testing.assert_allclose(params[2 * k + 1], state.theta - 0.1 * delta)
-    seeds = cands.env_seeds(range(6), episode=0)
+    seeds = cands.episode_seeds(range(6), episode=0)
     assert seeds[0::2] == seeds[1::2] and len(set(seeds[0::2])) == 3
     np.testing.assert_array_equal(cands.params([3, 0]), params[[3, 0]])
 
 
-def test_shared_env_seeds_give_every_candidate_the_same_starts():
+def test_iteration_env_seeds_give_every_candidate_the_same_starts():
     agent, state = _agent()
-    agent = ARS(replace(agent.params, shared_env_seeds=True))
+    agent = ARS(replace(agent.params, env_seeds="iteration"))
     cands = agent.ask(state)
     for episode in (0, 1):
-        assert len(set(cands.env_seeds(range(6), episode))) == 1
-    assert cands.env_seeds([0], 0) != cands.env_seeds([0], 1)
+        assert len(set(cands.episode_seeds(range(6), episode))) == 1
+    assert cands.episode_seeds([0], 0) != cands.episode_seeds([0], 1)
     np.testing.assert_array_equal(cands.params(range(6)), _agent()[0].ask(state).params(range(6)))
+
+
+def test_fixed_env_seeds_are_the_episode_index_in_every_iteration():
+    agent, state = _agent()
+    agent = ARS(replace(agent.params, env_seeds="fixed"))
+    for iteration in (0, 5):
+        cands = agent.ask(replace(state, iteration=iteration))
+        assert [cands.episode_seeds(range(6), e) for e in (0, 3)] == [[0] * 6, [3] * 6]
 
 
 def test_nan_direction_is_dropped_and_theta_stays_finite():

@@ -92,7 +92,7 @@ def test_normalizer_merge_equals_statistics_of_all_training_states(tmp_path):
     seen = []
     for j in range(3):
         candidates = agent.ask(ARSState(np.zeros(3), 1.0, 1.0, j, RunningStats.empty(3)))
-        for seed in candidates.env_seeds(range(6), episode=0):
+        for seed in candidates.episode_seeds(range(6), episode=0):
             seen += [SeenObsEnv.obs_at(seed, t) for t in range(4)]  # states the policy saw
     seen = np.array(seen)
     assert run.state.obs_stats.count == len(seen)

@@ -116,10 +116,10 @@ def test_combine_skips_failed_candidates_in_statistics():
 def test_codec_round_trips():
     codec = Codec(n_params=5, obs_dim=3)
     norm = ObsNormalizer(np.arange(3.0), np.ones(3) / 2)
-    cand = Candidates(2**40 + 3, 7, np.linspace(0, 1, 5), 0.25, norm, 4, 2, 0.5, True)
+    cand = Candidates(2**40 + 3, 7, np.linspace(0, 1, 5), 0.25, norm, 4, 2, 0.5, "iteration")
     kind, job, back = codec.unpack_context(codec.pack_context(TRAIN, 9, cand))
     assert (kind, job) == (TRAIN, 9) and back.seed == cand.seed and back.iteration == 7
-    assert back.shared_env_seeds and back.env_seeds(range(8), 1) == cand.env_seeds(range(8), 1)
+    assert back.env_seeds == "iteration" and back.episode_seeds(range(8), 1) == cand.episode_seeds(range(8), 1)
     np.testing.assert_array_equal(back.params([0, 3, 7]), cand.params([0, 3, 7]))
     ev = EvalSpec(np.ones(5), norm, 3, 11, 6)
     kind, job, back = codec.unpack_context(codec.pack_context(EVAL, 2, ev))
@@ -140,7 +140,7 @@ def test_tasks_and_lookahead():
     cand = Candidates(1, 4, np.zeros(3), 0.1, ObsNormalizer.identity(2), 2, 1, 0.0)
     later = ahead(cand, 2)
     assert later.iteration == 6 and later.theta is cand.theta
-    assert later.env_seeds([0], 0) == Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0).env_seeds([0], 0)
+    assert later.episode_seeds([0], 0) == Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0).episode_seeds([0], 0)
 
 
 def test_task_size_grows_only_while_tasks_are_too_cheap():

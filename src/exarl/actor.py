@@ -60,23 +60,27 @@ def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
 
 def build_policy(config: Config, obs_space: gym.Space, action_space: gym.Space) -> tuple[Policy, ActionHead]:
     """The configured policy for these spaces, and the head mapping its outputs to actions."""
-    head = ActionHead(action_space)
+    head = ActionHead(action_space, config.policy.squash)
     p = config.policy
     policy = make_policy(p.kind, obs_space.shape[0], head.out_dim, p.hidden, p.activation, p.bias)
     return policy, head
 
 
 class Actor:
-    """Runs candidates ``batch`` at a time on a pool of that many env copies.
+    """Runs candidates ``batch`` at a time, every episode of a candidate in the same array step.
 
-    With ``max_batch`` > ``batch`` the pool grows (rebuilt once per new size) when a task of
-    more candidates arrives, up to ``max_batch``: the env copies a rollout would leave idle are
-    never built, and their rows never cost a policy forward.
+    The pool holds ``batch x episodes_per_candidate`` env copies: row ``i·E + e`` is episode e of
+    the chunk's candidate i, so scoring each candidate on E episodes (e.g. a grid env's whole
+    training case set) is one batched rollout. With ``max_batch`` > ``batch`` the pool grows
+    (rebuilt once per new size) when a task of more candidates arrives, up to ``max_batch``: the
+    env copies a rollout would leave idle are never built, and their rows never cost a policy
+    forward.
     """
 
     def __init__(self, config: Config, batch: int, comm: Any = None, max_batch: int | None = None):
         self.config, self.comm = config, comm
-        self.pool = make_pool(config.env, batch, comm=comm)
+        self.episodes = config.agent.episodes_per_candidate
+        self.pool = make_pool(config.env, batch * self.episodes, comm=comm)
         self.policy, self.head = build_policy(config, self.pool.observation_space, self.pool.action_space)
         self.batch, self.max_batch = batch, max(batch, max_batch or batch)
 
@@ -88,6 +92,7 @@ class Actor:
         """Every episode of every candidate in ``indices``; the return is the episode mean."""
         indices = np.asarray(indices, dtype=np.int64)
         self._fit(len(indices))
+        n_ep = candidates.episodes
         returns = np.zeros(len(indices))
         steps = np.zeros(len(indices), dtype=np.int64)
         obs_sum = np.zeros((len(indices), self.obs_dim))
@@ -95,16 +100,17 @@ class Actor:
         for start in range(0, len(indices), self.batch):
             chunk = slice(start, start + self.batch)
             idx = indices[chunk]
-            net = self._bind(candidates.params(idx))
-            for episode in range(candidates.episodes):
-                seeds = candidates.env_seeds(idx, episode)
-                out = run_episodes(self.pool, net, self.head, candidates.normalizer, seeds,
-                                   candidates.reward_shift)
-                n = len(idx)
-                returns[chunk] += out.returns[:n] / candidates.episodes
-                steps[chunk] += out.steps[:n]
-                obs_sum[chunk] += out.obs_sum[:n]
-                obs_sq[chunk] += out.obs_sq[:n]
+            n = len(idx)
+            net = self._bind(np.repeat(candidates.params(idx), n_ep, axis=0))
+            seeds = np.array([candidates.episode_seeds(idx, e) for e in range(n_ep)]).T.reshape(-1)
+            out = run_episodes(self.pool, net, self.head, candidates.normalizer, seeds.tolist(),
+                               candidates.reward_shift)
+            rows = lambda a: a[:n * n_ep].reshape(n, n_ep, *a.shape[1:])  # noqa: E731
+            for e in range(n_ep):  # summed in episode order: the same bits however rows are pooled
+                returns[chunk] += rows(out.returns)[:, e] / n_ep
+                steps[chunk] += rows(out.steps)[:, e]
+                obs_sum[chunk] += rows(out.obs_sum)[:, e]
+                obs_sq[chunk] += rows(out.obs_sq)[:, e]
         return Partial(indices, returns, steps, obs_sum, obs_sq)
 
     def evaluate(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
@@ -112,31 +118,34 @@ class Actor:
         """Returns of theta itself, no reward shift; feeds no normalizer.
 
         ``episodes``: a count (episodes 0..n-1) or the range of episode ids to run (a workflow
-        splits one evaluation over actors); episode e always starts from the same seed.
+        splits one evaluation over actors); episode e always starts from the same seed (seed e
+        itself under ``agent.env_seeds = "fixed"``: the training set).
         """
         ids_all = range(episodes) if isinstance(episodes, int) else episodes
-        self._fit(len(ids_all))
+        self._fit(-(-len(ids_all) // self.episodes))
+        fixed = self.config.agent.env_seeds == "fixed"
         returns = []
-        for start in range(0, len(ids_all), self.batch):
-            ids = ids_all[start:start + self.batch]
+        for start in range(0, len(ids_all), self.pool.num_envs):
+            ids = ids_all[start:start + self.pool.num_envs]
             net = self._bind(np.repeat(theta[None], len(ids), axis=0))
-            seeds = [noise.eval_seed(seed, iteration, e) for e in ids]
+            seeds = list(ids) if fixed else [noise.eval_seed(seed, iteration, e) for e in ids]
             out = run_episodes(self.pool, net, self.head, normalizer, seeds)
             returns.extend(out.returns[:len(ids)])
         return np.array(returns)
 
     def _fit(self, n: int) -> None:
-        """Grow the pool towards ``n`` copies (never past ``max_batch``)."""
+        """Grow the pool towards ``n`` candidates (never past ``max_batch``)."""
         size = min(n, self.max_batch)
         if size > self.batch:
             self.pool.close()
-            self.pool = make_pool(self.config.env, size, comm=self.comm)
+            self.pool = make_pool(self.config.env, size * self.episodes, comm=self.comm)
             self.batch = size
 
     def _bind(self, params: np.ndarray):
         """Bind params, padded to the pool size by repeating the last row."""
-        if len(params) < self.batch:
-            params = np.concatenate([params, np.repeat(params[-1:], self.batch - len(params), axis=0)])
+        k = self.pool.num_envs
+        if len(params) < k:
+            params = np.concatenate([params, np.repeat(params[-1:], k - len(params), axis=0)])
         return self.policy.bind(params)
 
     def close(self) -> None:

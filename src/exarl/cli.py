@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from exarl.errors import ExarlError
+from exarl.threads import pin_blas_threads
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -40,6 +41,13 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=0)
     evaluate.add_argument("--env", help="evaluate on another env id than the one trained on")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+    evaluate.add_argument("--cases", metavar="SET",
+                          help="IEEE 39-bus env: per-case table of the policy and the baselines on 'train', "
+                               "'unseen' or a CSV file of faults (saved as CSV + markdown in the run directory)")
+    evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="env_set",
+                          help="with --cases: override an env argument, e.g. --set hard_limit_s=4 (repeatable)")
+    evaluate.add_argument("--no-search", action="store_true",
+                          help="with --cases: leave out the best open-loop schedule (a search of ~500 episodes per case)")
 
     plot = sub.add_parser("plot", help="learning curve(s) to PNG")
     plot.add_argument("runs", nargs="+", help="run directories (several share one figure)")
@@ -138,6 +146,7 @@ def cmd_train(args) -> int:
     from exarl.workflows.comm import check_launch, world
 
     config = _train_config(args)
+    pin_blas_threads(config.train.blas_threads)
     if args.procs is not None:
         from exarl.launch import launch
 
@@ -207,6 +216,12 @@ def cmd_evaluate(args) -> int:
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes}: must be >= 1")
+    if args.cases is not None:
+        from exarl.shedding.report import evaluate_cases
+
+        return evaluate_cases(args.policy, args.cases, args.env_set, search=not args.no_search, as_json=args.json)
+    if args.env_set or args.no_search:
+        raise ConfigError("--set and --no-search go with --cases")
     env = None
     if args.env:
         env = EnvConfig(**{**LoadedPolicy(args.policy).meta["env"], "id": args.env, "kwargs": {}})

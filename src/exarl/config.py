@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from exarl.agents.ars import ENV_SEEDINGS
 from exarl.errors import ConfigError
 
 
@@ -39,6 +40,9 @@ class PolicyConfig:
     """Hidden activation of mlp: ``tanh`` or ``relu``."""
     bias: bool = True
     """Whether layers have a bias (the linear policy of Mania et al. has none)."""
+    squash: str = "tanh"
+    """Box actions: ``tanh`` squashes outputs into the bounds (output 0 = the middle), ``clip``
+    clips them (output 0 = action 0 when the bounds hold it: zero parameters do nothing)."""
 
 
 @dataclass
@@ -59,9 +63,11 @@ class AgentConfig:
     """Subtracted from every training reward (cancels an alive bonus); never in evaluation."""
     episodes_per_candidate: int = 1
     """Episodes averaged for each candidate's return."""
-    shared_env_seeds: bool = False
-    """All 2N candidates of an iteration start from the same env seeds (else only each ± pair
-    does): top-b then ranks directions on the same starts, not on lucky ones."""
+    env_seeds: str = "pair"
+    """Which episodes share env seeds: ``pair`` (the ± candidates of a direction), ``iteration``
+    (all 2N candidates of an iteration: top-b ranks directions on the same starts, not on lucky
+    ones) or ``fixed`` (episode e of every candidate and of the in-training evaluation starts
+    from seed e, every iteration: a fixed training set, e.g. the grid env's training cases)."""
     init: str = "zero"
     """Initial parameters: ``zero`` or ``random`` (scaled normal, from the seed)."""
 
@@ -101,6 +107,9 @@ class TrainConfig:
     task_timeout_s: float = 0.0
     """MPI workflows: stop the run, naming the rank and task, if a task takes longer than this
     (0 = no limit)."""
+    blas_threads: int = 1
+    """BLAS/OpenMP threads of every training process (0 = the libraries' defaults): small matrix
+    products run fastest on one, and MPI ranks should not fight over cores."""
 
 
 @dataclass
@@ -112,6 +121,8 @@ class Config:
 
     def validate(self) -> Config:
         """Check ranges and choices; raise ConfigError naming every bad key at once."""
+        from exarl.policies import SQUASHES  # imports gymnasium: not at import time
+
         a, t, p = self.agent, self.train, self.policy
         problems = [
             (a.n_directions < 1, "agent.n_directions must be >= 1"),
@@ -122,7 +133,10 @@ class Config:
             (not 0 < a.decay <= 1, f"agent.decay = {a.decay} must be in (0, 1]"),
             (a.episodes_per_candidate < 1, "agent.episodes_per_candidate must be >= 1"),
             (a.init not in ("zero", "random"), f"agent.init = {a.init!r} must be 'zero' or 'random'"),
+            (a.env_seeds not in ENV_SEEDINGS,
+             f"agent.env_seeds = {a.env_seeds!r} must be one of {', '.join(ENV_SEEDINGS)}"),
             (p.kind not in ("linear", "mlp", "lstm"), f"policy.kind = {p.kind!r} must be linear, mlp or lstm"),
+            (p.squash not in SQUASHES, f"policy.squash = {p.squash!r} must be one of {', '.join(SQUASHES)}"),
             (p.activation not in ("tanh", "relu"), f"policy.activation = {p.activation!r} must be tanh or relu"),
             (p.kind in ("mlp", "lstm") and (not p.hidden or min(p.hidden) < 1),
              f"policy.hidden = {p.hidden} must be a non-empty list of positive sizes"),
@@ -140,6 +154,7 @@ class Config:
              f"train.max_staleness = {t.max_staleness} needs workflow async or rma (sync is exact)"),
             (t.task_size < 0, f"train.task_size = {t.task_size} must be >= 0"),
             (t.task_timeout_s < 0, f"train.task_timeout_s = {t.task_timeout_s} must be >= 0"),
+            (t.blas_threads < 0, f"train.blas_threads = {t.blas_threads} must be >= 0"),
             (self.env.max_episode_steps < 0, "env.max_episode_steps must be >= 0"),
         ]
         bad = [msg for failed, msg in problems if failed]

@@ -3,7 +3,9 @@
 Parameters are one flat vector (P,) per candidate; ``bind(params (K, P))`` unflattens a batch
 once into per-layer arrays, and the bound network maps observations (K, obs_dim) to raw
 outputs (K, out_dim). An :class:`ActionHead` turns raw outputs into env actions: Box actions
-are squashed by tanh to the bounds, Discrete actions are the argmax of the logits.
+are squashed to the bounds (by tanh, or clipped: ``clip`` keeps output 0 at action 0 when 0 is
+inside the bounds, so zero parameters mean "do nothing"), Discrete actions are the argmax of
+the logits.
 
 >>> p = make_policy("mlp", obs_dim=3, out_dim=1, hidden=[16])
 >>> net = p.bind(np.zeros((2, p.n_params)))
@@ -197,10 +199,19 @@ def make_policy(kind: str, obs_dim: int, out_dim: int, hidden=(16,), activation:
     raise ValueError(f"unknown policy kind {kind!r}: choose linear, mlp or lstm")
 
 
+SQUASHES = ("tanh", "clip")
+"""How a Box head maps raw outputs to the bounds: ``tanh`` (output 0 is the middle of the box)
+or ``clip`` (the output itself, clipped to the box: output 0 is action 0 when the box holds it,
+as in Mania et al.'s linear ARS policies)."""
+
+
 class ActionHead:
     """Raw network outputs (K, out_dim) -> env actions, for a Box or a Discrete action space."""
 
-    def __init__(self, space: gym.Space):
+    def __init__(self, space: gym.Space, squash: str = "tanh"):
+        if squash not in SQUASHES:
+            raise ValueError(f"unknown squash {squash!r}: choose {' or '.join(SQUASHES)}")
+        self.squash = squash
         if isinstance(space, gym.spaces.Discrete):
             self.discrete, self.out_dim, self.start = True, int(space.n), int(space.start)
         elif isinstance(space, gym.spaces.Box) and len(space.shape) == 1:
@@ -208,6 +219,7 @@ class ActionHead:
             low, high = space.low.astype(np.float64), space.high.astype(np.float64)
             if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
                 low, high = np.where(np.isfinite(low), low, -1.0), np.where(np.isfinite(high), high, 1.0)
+            self.low, self.high = low, high
             self.center, self.half = (high + low) / 2, (high - low) / 2
             self.dtype = space.dtype
         else:
@@ -216,17 +228,20 @@ class ActionHead:
     def __call__(self, raw: np.ndarray) -> np.ndarray:
         if self.discrete:
             return raw.argmax(axis=1) + self.start
+        if self.squash == "clip":
+            return np.clip(raw, self.low, self.high).astype(self.dtype, copy=False)
         return (self.center + self.half * np.tanh(raw)).astype(self.dtype, copy=False)
 
     def spec(self) -> dict:
         if self.discrete:
             return {"discrete": True, "n": self.out_dim, "start": self.start}
-        return {"discrete": False, "low": (self.center - self.half).tolist(),
-                "high": (self.center + self.half).tolist(), "dtype": str(np.dtype(self.dtype))}
+        return {"discrete": False, "low": self.low.tolist(), "high": self.high.tolist(),
+                "dtype": str(np.dtype(self.dtype)), "squash": self.squash}
 
     @classmethod
     def from_spec(cls, spec: dict) -> ActionHead:
         if spec["discrete"]:
             return cls(gym.spaces.Discrete(spec["n"], start=spec.get("start", 0)))
         dtype = np.dtype(spec.get("dtype", "float32"))
-        return cls(gym.spaces.Box(np.array(spec["low"], dtype=dtype), np.array(spec["high"], dtype=dtype), dtype=dtype))
+        box = gym.spaces.Box(np.array(spec["low"], dtype=dtype), np.array(spec["high"], dtype=dtype), dtype=dtype)
+        return cls(box, spec.get("squash", "tanh"))

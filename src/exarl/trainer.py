@@ -15,6 +15,7 @@ from exarl.actor import Actor, build_policy, probe_spaces
 from exarl.agents.ars import ARS, ARSParams, ARSState
 from exarl.config import Config
 from exarl.runs import RunDir
+from exarl.threads import pin_blas_threads
 from exarl.workflows import Workflow
 from exarl.workflows.comm import WorkerError
 from exarl.workflows.sync import LocalSync
@@ -45,6 +46,7 @@ class Trainer:
     def __init__(self, config: Config, workflow: Workflow | None = None,
                  on_iteration: Callable[[dict], None] | None = None):
         self.config = config
+        pin_blas_threads(config.train.blas_threads)
         self.policy, self.head = build_policy(config, *probe_spaces(config.env))
         if workflow is None:
             workflow = LocalSync(Actor(config, config.train.batch or 2 * config.agent.n_directions))
@@ -54,7 +56,7 @@ class Trainer:
         self.agent = ARS(ARSParams(
             n_params=self.policy.n_params, n_directions=a.n_directions, top_directions=a.top_directions,
             decay=a.decay, normalize_obs=a.normalize_obs, reward_shift=a.reward_shift,
-            episodes_per_candidate=a.episodes_per_candidate, shared_env_seeds=a.shared_env_seeds,
+            episodes_per_candidate=a.episodes_per_candidate, env_seeds=a.env_seeds,
             seed=config.train.seed))
 
     def initial_state(self) -> ARSState:

@@ -22,6 +22,12 @@ from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import ObsNormalizer, RunningStats
 
 
+ENV_SEEDINGS = ("pair", "iteration", "fixed")
+"""Which candidates share env seeds: ``pair`` — the + and - member of a direction (common random
+numbers); ``iteration`` — every candidate of an iteration; ``fixed`` — episode e of every
+candidate, in every iteration, starts from env seed e (a fixed training set)."""
+
+
 def select_top(r_plus: np.ndarray, r_minus: np.ndarray, b: int) -> np.ndarray:
     """Indices of the b directions with the largest max(r+, r-); ties go to the lower index."""
     score = np.maximum(r_plus, r_minus)
@@ -51,7 +57,7 @@ class ARSParams:
     normalize_obs: bool = True
     reward_shift: float = 0.0
     episodes_per_candidate: int = 1
-    shared_env_seeds: bool = False
+    env_seeds: str = "pair"
     seed: int = 0
 
 
@@ -83,7 +89,8 @@ class Candidates:
     n_directions: int
     episodes: int
     reward_shift: float
-    shared_env_seeds: bool = False
+    env_seeds: str = "pair"
+    """How episodes are seeded, one of :data:`ENV_SEEDINGS`."""
 
     @property
     def size(self) -> int:
@@ -98,9 +105,11 @@ class Candidates:
         signs = (1.0 - 2.0 * (indices % 2))[:, None]
         return self.theta + signs * self.noise * deltas[[row[k] for k in ks]]
 
-    def env_seeds(self, indices, episode: int) -> list[int]:
-        """Env seed of each candidate for one episode; a ± pair (or, if shared, every candidate) shares it."""
-        ks = [0 if self.shared_env_seeds else int(c) // 2 for c in indices]
+    def episode_seeds(self, indices, episode: int) -> list[int]:
+        """Env seed of each candidate for one episode (see :data:`ENV_SEEDINGS`)."""
+        if self.env_seeds == "fixed":
+            return [episode] * len(indices)
+        ks = [0 if self.env_seeds == "iteration" else int(c) // 2 for c in indices]
         seeds = {k: noise.env_seed(self.seed, self.iteration, k, episode) for k in dict.fromkeys(ks)}
         return [seeds[k] for k in ks]
 
@@ -137,7 +146,7 @@ class ARS:
     def ask(self, state: ARSState) -> Candidates:
         p = self.params
         return Candidates(p.seed, state.iteration, state.theta.copy(), state.noise, self.normalizer(state),
-                          p.n_directions, p.episodes_per_candidate, p.reward_shift, p.shared_env_seeds)
+                          p.n_directions, p.episodes_per_candidate, p.reward_shift, p.env_seeds)
 
     def tell(self, state: ARSState, candidates: Candidates, results: Results) -> tuple[ARSState, dict]:
         """Update theta from the results; drop directions with a non-finite return."""

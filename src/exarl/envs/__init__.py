@@ -22,22 +22,34 @@ from exarl.errors import EnvError
 
 @dataclass(frozen=True)
 class ExarlEnv:
-    """One of exarl's own environments: entry point ``module:Class`` and a one-line summary."""
+    """One of exarl's own environments: the entry point exarl trains on (``module:Class``, a
+    batched pool or a Gymnasium env), the Gymnasium env ``gym.make`` builds, a one-line summary."""
 
     entry_point: str
+    gym_entry_point: str
     summary: str
 
 
 EXARL_ENVS: dict[str, ExarlEnv] = {
     "exarl/Latency-v0": ExarlEnv(
-        "exarl.envs.latency:LatencyEnv",
+        "exarl.envs.latency:LatencyEnv", "exarl.envs.latency:LatencyEnv",
         "synthetic env with a set cost per step and fixed or random episode lengths (scaling tests)",
     ),
     "exarl/IEEE39LoadShedding-v0": ExarlEnv(
-        "exarl.envs.grid_shedding:LoadSheddingEnv",
+        "exarl.shedding.env:LoadSheddingEnv", "exarl.shedding.env:LoadSheddingGymEnv",
         "IEEE 39-bus FIDVR emergency load shedding at 504/507/518 (batched transient simulation)",
     ),
 }
+
+
+def register_with_gymnasium() -> None:
+    """Make exarl's envs ``gym.make``-able (done on ``import exarl``; registering imports nothing)."""
+    for env_id, entry in EXARL_ENVS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry.gym_entry_point)
+
+
+register_with_gymnasium()
 
 
 def _import_module(module_name: str, context: str) -> Any:
@@ -93,7 +105,7 @@ def make_pool(config: EnvConfig, k: int, comm: Any = None) -> Pool:
 def _make_one(ctor: Any, config: EnvConfig, kwargs: dict, check: bool) -> gym.Env:
     """One env copy. Only the first keeps Gymnasium's passive env checker: it catches API
     errors of a user's env on the first reset and step; on every copy it would only cost time."""
-    if config.id in gym.registry:
+    if config.id in gym.registry and config.id not in EXARL_ENVS:
         kwargs = {**kwargs, "disable_env_checker": not check}
         if config.max_episode_steps:
             kwargs["max_episode_steps"] = config.max_episode_steps

@@ -9,7 +9,7 @@ candidate order (bit-identical for any split, see :func:`exarl.workflows.combine
 
 Layouts (P = n_params, d = obs_dim), int fields stored as int64 bit patterns::
 
-    context  [kind job seed iteration n_directions episodes shared - | noise reward_shift | theta(P) mean(d) inv_std(d)]
+    context  [kind job seed iteration n_directions episodes seeding - | noise reward_shift | theta(P) mean(d) inv_std(d)]
     result   [status kind job start stop rank nbytes - | rollout_s comm_s idle_s - | rows (n, 2 + 2d)]
 """
 
@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Iterable
 import numpy as np
 
 from exarl.actor import Actor, Partial
-from exarl.agents.ars import Candidates
+from exarl.agents.ars import ENV_SEEDINGS, Candidates
 from exarl.normalizer import ObsNormalizer
 
 if TYPE_CHECKING:
@@ -116,7 +116,7 @@ class Codec:
             return buf
         P, d = self.n_params, self.obs_dim
         if isinstance(ctx, Candidates):
-            ints[2:7] = ctx.seed, ctx.iteration, ctx.n_directions, ctx.episodes, ctx.shared_env_seeds
+            ints[2:7] = ctx.seed, ctx.iteration, ctx.n_directions, ctx.episodes, ENV_SEEDINGS.index(ctx.env_seeds)
             buf[8:10] = ctx.noise, ctx.reward_shift
         else:
             ints[2:6] = ctx.seed, ctx.iteration, 0, ctx.episodes
@@ -132,13 +132,13 @@ class Codec:
         if kind == STOP:
             return kind, job, None
         P, d = self.n_params, self.obs_dim
-        seed, iteration, n_directions, episodes, shared = (int(v) for v in ints[2:7])
+        seed, iteration, n_directions, episodes, seeding = (int(v) for v in ints[2:7])
         theta = buf[CTX_HEAD:CTX_HEAD + P].copy()
         normalizer = ObsNormalizer(buf[CTX_HEAD + P:CTX_HEAD + P + d].copy(),
                                    buf[CTX_HEAD + P + d:CTX_HEAD + P + 2 * d].copy())
         if kind == TRAIN:
             return kind, job, Candidates(seed, iteration, theta, float(buf[8]), normalizer, n_directions, episodes,
-                                         float(buf[9]), bool(shared))
+                                         float(buf[9]), ENV_SEEDINGS[seeding])
         return kind, job, EvalSpec(theta, normalizer, seed, iteration, episodes)
 
     # -- results -----------------------------------------------------------------------------

@@ -1,0 +1,347 @@
+"""IEEE 39-bus FIDVR emergency load shedding (EXARL-PARS paper §3.2, HADREC settings).
+
+A three-phase bus fault at ``fault_start`` self-clears after ``fault_duration``; single-phase
+A/C motors at buses 504, 507 and 518 stall and hold the voltage down (fault-induced delayed
+voltage recovery). Every ``control_interval`` the agent sheds a fraction of the *initial* load
+at 504, 507, 518. K episodes are simulated together by :class:`exarl.grid.simulator.Simulator`,
+so :class:`LoadSheddingEnv` is an exarl batched pool (``batched = True``);
+:class:`LoadSheddingGymEnv` is the same environment as a one-episode Gymnasium env, registered
+as ``exarl/IEEE39LoadShedding-v0`` (``gym.make`` after ``import exarl``).
+
+Observation (7·history,): |V| (pu) at 504, 507, 508, 518 and the remaining load fraction at
+504, 507, 518, sampled every ``sample_interval``, the last ``history`` samples, oldest first.
+Action (3,): Box(-0.2, 0): minus the fraction of the initial load to shed now at each bus
+(values outside the box are clipped; NaN, inf or a wrong shape is an error).
+
+Reward per control step (Eq. 1, :class:`Reward`). Which episode a reset seed plays: with
+``scenarios`` (a list, a CSV file or a named set, see :mod:`exarl.shedding.scenarios`) seed s
+plays ``scenarios[s mod n]``, so seeds 0..n-1 run the whole set; otherwise the fault bus and
+duration are drawn from ``fault_buses`` x ``fault_durations`` by the seed.
+
+Two HADREC details settled from its source (pnnl/HADREC, ``GridPackPowerDynSimEnv``): the shed
+cost ΔP_j is charged on the whole initial bus load (HADREC overwrites its json's
+``actionBusesPValue`` with ``getBusTotalLoadPower``), and the pre-fault penalty is per bus
+shed (it is subtracted inside the loop over the action's buses). Two differences, kept on
+purpose: HADREC charges the requested fraction even beyond the load left, exarl the load
+actually removed; and where HADREC adds −M to the step's reward, exarl's step reward is −M
+(Eq. 1 of the paper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from exarl.errors import EnvError
+from exarl.grid.case import load_case
+from exarl.grid.powerflow import solve_power_flow
+from exarl.grid.recovery import envelope
+from exarl.grid.scenario import Scenario
+from exarl.grid.simulator import Simulator
+from exarl.shedding.scenarios import check_scenario, scenario_set
+
+OBSERVED = (504, 507, 508, 518)
+CONTROLLED = (504, 507, 518)
+MAX_SHED = 0.2
+"""Largest fraction of the initial load one action sheds at a bus (the Box bound)."""
+
+
+@lru_cache(maxsize=8)
+def _case_and_flow(case: str):
+    try:
+        c = load_case(case)
+    except (KeyError, FileNotFoundError, ValueError) as err:
+        raise EnvError(f"IEEE39LoadShedding: case={case!r}: {err}") from None
+    return c, solve_power_flow(c)
+
+
+@dataclass(frozen=True)
+class Reward:
+    """Eq. 1 of the paper, per control step, for B episodes at once.
+
+    With T_pf the fault clearing time and V_i the observed voltages at the end of the step::
+
+        -M (and the episode ends)     if t > T_pf + hard_limit_s and any V_i < 0.95
+        c1 sum_i dV_i - c2 sum_j dP_j - c3 n_invalid - c_pre n_prefault    otherwise
+
+    dV_i = min(V_i - v(t - T_pf), 0) with the recovery envelope v = 0.7 / 0.8 / 0.9 / 0.95 for
+    t - T_pf in [0, 0.33) / [0.33, 0.5) / [0.5, 1.5) / >= 1.5 (0.95 before the fault, no
+    voltage term while faulted); dP_j the load removed now at bus j (pu on 100 MVA); n_invalid
+    the buses an action sheds whose load is already gone; n_prefault the buses it sheds before
+    the fault (a no-fault episode's "fault" is at ``fault_start`` too).
+    """
+
+    c1: float = 260.0
+    c2: float = 150.0
+    c3: float = 3.0
+    prefault_penalty: float = 100.0
+    unstable_penalty: float = 1000.0
+    hard_limit_s: float = 4.0
+    recovered: float = 0.95
+    """Voltage (pu) every observed bus must hold from ``hard_limit_s`` after clearing."""
+
+    def __call__(self, t: float, fault_start: np.ndarray, clear_time: np.ndarray, v: np.ndarray,
+                 shed_pu: np.ndarray, invalid: np.ndarray, prefault: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(reward (B,), unstable (B,) bool) at time ``t`` (end of the step) for voltages ``v``
+        (B, n_observed), load removed ``shed_pu`` (B, n_controlled) pu, and (B, n_controlled)
+        masks of invalid and pre-fault sheds of the action that started the step."""
+        faulted = (t > fault_start) & (t <= clear_time)
+        since = np.where(t > fault_start, t - clear_time, -1.0)
+        dv = np.minimum(v - envelope(since)[:, None], 0.0).sum(axis=1)
+        reward = (self.c1 * np.where(faulted, 0.0, dv) - self.c2 * shed_pu.sum(axis=1)
+                  - self.c3 * invalid.sum(axis=1) - self.prefault_penalty * prefault.sum(axis=1))
+        unstable = (t > clear_time + self.hard_limit_s) & (v < self.recovered).any(axis=1)
+        return np.where(unstable, -self.unstable_penalty, reward), unstable
+
+
+class LoadSheddingEnv:
+    """K load-shedding episodes stepped together (an exarl pool; see :mod:`exarl.envs.pool`).
+
+    Parameters
+    ----------
+    num_envs : int
+        K, episodes simulated together.
+    case : str
+        Built-in grid case name or path to an exarl JSON case (``ieee39_gridpack``: the paper's).
+    scenarios : str, path or list, optional
+        A fixed scenario list (see the module docstring); ``None`` draws from the two below.
+    fault_buses, fault_durations : sequences
+        Buses and durations (s) drawn from when ``scenarios`` is None (0 = no fault).
+    fault_start : float
+        Fault inception (s) of drawn scenarios.
+    t_end : float
+        Episode length (s) of simulated time.
+    hard_limit_s : float
+        Eq. 1's recovery time limit after clearing (paper 4 s, HADREC 8 s).
+    history : int
+        Observation samples per observation.
+    control_interval, sample_interval, dt : float
+        Seconds between actions, between observation samples, and the integration step.
+    c1, c2, c3, prefault_penalty, unstable_penalty : float
+        Eq. 1's weights (see :class:`Reward`).
+    min_shed : float
+        Sheds at or below this fraction are ignored, as in HADREC (1 %).
+    record : bool
+        Record every integration step's observed voltages (``self.sim.trace()``; evaluation).
+    """
+
+    batched = True
+
+    def __init__(self, num_envs: int = 1, case: str = "ieee39_gridpack", scenarios=None,
+                 fault_buses: Sequence[int] = (4, 15, 21), fault_durations: Sequence[float] = (0.0, 0.05, 0.08),
+                 fault_start: float = 1.0, t_end: float = 8.0, hard_limit_s: float = 4.0, history: int = 1,
+                 control_interval: float = 0.1, sample_interval: float = 0.02, dt: float = 0.005,
+                 c1: float = 260.0, c2: float = 150.0, c3: float = 3.0, prefault_penalty: float = 100.0,
+                 unstable_penalty: float = 1000.0, min_shed: float = 0.01, max_episode_steps: int | None = None,
+                 record: bool = False):
+        _check_numbers(num_envs=num_envs, history=history, fault_start=fault_start, t_end=t_end,
+                       hard_limit_s=hard_limit_s, control_interval=control_interval, sample_interval=sample_interval,
+                       dt=dt, c1=c1, c2=c2, c3=c3, prefault_penalty=prefault_penalty,
+                       unstable_penalty=unstable_penalty, min_shed=min_shed)
+        _check_grid(t_end=t_end, control_interval=control_interval, sample_interval=sample_interval, dt=dt)
+        if not isinstance(history, int) or history < 1 or not isinstance(num_envs, int) or num_envs < 1:
+            raise EnvError(f"IEEE39LoadShedding: num_envs = {num_envs} and history = {history} must be integers >= 1")
+        if not 0 <= min_shed < MAX_SHED:
+            raise EnvError(f"IEEE39LoadShedding: min_shed = {min_shed} must be in [0, {MAX_SHED})")
+        grid, flow = _case_and_flow(str(case))
+        self.grid = grid
+        self.num_envs = num_envs
+        if scenarios is not None:
+            self.scenario_list = scenario_set(scenarios)
+        else:
+            self.scenario_list = None
+            self.fault_buses = tuple(_bus_number(b) for b in fault_buses)
+            self.fault_durations = tuple(float(d) for d in fault_durations)
+            if not self.fault_buses or not self.fault_durations:
+                raise EnvError("IEEE39LoadShedding: fault_buses and fault_durations must not be empty")
+            for d in self.fault_durations:
+                check_scenario(Scenario(None, fault_start, d), "IEEE39LoadShedding: fault_durations")
+            for b in self.fault_buses:
+                self._check_bus(b, "fault_buses")
+        for i, s in enumerate(self.scenario_list or ()):
+            if s.has_fault:
+                self._check_bus(s.fault_bus, f"scenario {i}")
+            if s.fault_end >= t_end:
+                raise EnvError(f"IEEE39LoadShedding: scenario {i} ends its fault at {s.fault_end} s, "
+                               f"not before t_end = {t_end} s")
+        self.sim = Simulator(grid, batch=num_envs, dt=dt, observe=OBSERVED, controlled=CONTROLLED, pf=flow,
+                             record=record)
+        self.fault_start, self.t_end = fault_start, t_end
+        self.control_interval, self.sample_interval, self.history = control_interval, sample_interval, history
+        self.min_shed = min_shed
+        self.reward = Reward(c1, c2, c3, prefault_penalty, unstable_penalty, hard_limit_s)
+        self.max_steps = int(round(t_end / control_interval))
+        if max_episode_steps:
+            self.max_steps = min(self.max_steps, int(max_episode_steps))
+        self.samples_per_step = int(round(control_interval / sample_interval))
+        load_p = grid.load_power(np.abs(flow.v)).real[[grid.bus_index(b) for b in CONTROLLED]]
+        self.initial_load_pu = load_p * grid.base_mva / 100.0
+        """Initial load at the controlled buses (3,), pu on 100 MVA."""
+        self.observation_space = gym.spaces.Box(0.0, 5.0, (7 * history,), dtype=np.float64)
+        self.action_space = gym.spaces.Box(-MAX_SHED, 0.0, (len(CONTROLLED),), dtype=np.float64)
+        self.scenarios: list[Scenario] = []
+        self._window = np.zeros((num_envs, history, 7))
+
+    def _check_bus(self, bus: int, where: str) -> None:
+        try:
+            self.grid.bus_index(bus)
+        except KeyError:
+            raise EnvError(f"IEEE39LoadShedding: {where}: case '{self.grid.name}' has no bus {bus}") from None
+
+    def scenario(self, seed: int) -> Scenario:
+        """The fault of the episode started from ``seed``."""
+        if self.scenario_list is not None:
+            return self.scenario_list[int(seed) % len(self.scenario_list)]
+        rng = np.random.default_rng(seed)
+        bus = self.fault_buses[int(rng.integers(len(self.fault_buses)))]
+        duration = self.fault_durations[int(rng.integers(len(self.fault_durations)))]
+        return Scenario(bus, self.fault_start, duration, seed=seed)
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """One scenario per seed; the copies past len(seeds) repeat the last one (one array step runs all)."""
+        seeds = list(seeds) + [seeds[-1]] * (self.num_envs - len(seeds))
+        return self.reset_to([self.scenario(int(s)) for s in seeds])
+
+    def reset_to(self, scenarios: Sequence[Scenario]) -> np.ndarray:
+        """Start one episode per scenario (K of them)."""
+        scenarios = list(scenarios)
+        for i, s in enumerate(scenarios):
+            check_scenario(s, f"scenario {i}")
+            if s.has_fault:
+                self._check_bus(s.fault_bus, f"scenario {i}")
+        self.scenarios = scenarios
+        obs = self.sim.reset(self.scenarios)
+        self.fault_time = np.array([s.fault_start if s.has_fault else self.fault_start for s in scenarios])
+        self.clear_time = np.array([s.fault_end if s.has_fault else self.fault_start for s in scenarios])
+        self.steps = 0
+        self._window[:] = self._sample(obs)[:, None, :]
+        return self._window.reshape(self.num_envs, -1).copy()
+
+    def step(self, actions: np.ndarray, active: np.ndarray):
+        """Apply ``actions`` (K, 3) to the active episodes, simulate one control interval.
+
+        Returns observations (K, 7·history), rewards (K,) (NaN for a diverged simulation) and
+        done (K,).
+        """
+        actions = np.asarray(actions, dtype=float)
+        if actions.shape != (self.num_envs, len(CONTROLLED)):
+            raise EnvError(f"IEEE39LoadShedding: actions must have shape {(self.num_envs, len(CONTROLLED))}, "
+                           f"got {actions.shape}")
+        if not np.isfinite(actions).all():
+            rows = np.flatnonzero(~np.isfinite(actions).all(axis=1)).tolist()
+            raise EnvError(f"IEEE39LoadShedding: non-finite action in episode(s) {rows[:5]}: {actions[rows[0]]}")
+        sim = self.sim
+        t0 = sim.t
+        want = np.clip(-actions, 0.0, MAX_SHED)
+        want = np.where(want > self.min_shed, want, 0.0) * np.asarray(active, bool)[:, None]
+        remaining = sim.observation()["load_fraction"]
+        invalid = (want > 0) & (remaining <= self.min_shed)
+        prefault = (want > 0) & (t0 < self.fault_time)[:, None]
+        shed = sim.shed(want)
+        for _ in range(self.samples_per_step):
+            obs = sim.advance(self.sample_interval)
+            self._window = np.concatenate([self._window[:, 1:], self._sample(obs)[:, None, :]], axis=1)
+        reward, unstable = self.reward(sim.t, self.fault_time, self.clear_time, obs["v"],
+                                       shed * self.initial_load_pu, invalid, prefault)
+        reward = np.where(obs["diverged"], np.nan, reward)
+        self.steps += 1
+        done = unstable | obs["diverged"] | (self.steps >= self.max_steps)
+        return self._window.reshape(self.num_envs, -1).copy(), reward, done
+
+    @staticmethod
+    def _sample(obs: dict) -> np.ndarray:
+        return np.concatenate([obs["v"], obs["load_fraction"]], axis=1)
+
+    def close(self) -> None:
+        pass
+
+
+class LoadSheddingGymEnv(gym.Env):
+    """The same environment as a plain Gymnasium env (one episode at a time).
+
+    ``reset(seed=s)`` plays the scenario of seed s (see :meth:`LoadSheddingEnv.scenario`);
+    ``reset(options={"fault_bus": 15, "fault_duration": 0.1})`` plays that fault (also
+    ``"fault_start"``; a ``fault_bus`` of None, or ``{"scenario": Scenario(...)}``, as given).
+    ``info`` carries the scenario, and after a step the MW shed at each controlled bus.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, **kwargs):
+        if "num_envs" in kwargs:
+            raise EnvError("IEEE39LoadShedding-v0 is one episode at a time: use exarl's batched pool for num_envs")
+        self.batch = LoadSheddingEnv(num_envs=1, **kwargs)
+        self.observation_space = self.batch.observation_space
+        self.action_space = self.batch.action_space
+        self._active = np.ones(1, bool)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options:
+            scenario = _scenario_option(options, self.batch.fault_start)
+            obs = self.batch.reset_to([scenario])
+        else:
+            episode_seed = int(self.np_random.integers(2**31 - 1)) if seed is None else int(seed)
+            obs = self.batch.reset([episode_seed])
+        return obs[0].copy(), {"scenario": self.batch.scenarios[0]}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=float)
+        if action.shape != self.action_space.shape:
+            raise EnvError(f"IEEE39LoadShedding-v0: action must have shape {self.action_space.shape}, "
+                           f"got {action.shape}")
+        before = self.batch.sim.online[:, 0].copy()
+        obs, reward, done = self.batch.step(action[None], self._active)
+        truncated = bool(done[0]) and self.batch.steps >= self.batch.max_steps
+        shed_mw = (before - self.batch.sim.online[:, 0]) * self.batch.initial_load_pu * 100.0
+        info = {"scenario": self.batch.scenarios[0], "shed_mw": dict(zip(CONTROLLED, shed_mw.tolist()))}
+        return obs[0].copy(), float(reward[0]), bool(done[0]) and not truncated, truncated, info
+
+
+def _scenario_option(options: dict, fault_start: float) -> Scenario:
+    if "scenario" in options:
+        if set(options) != {"scenario"} or not isinstance(options["scenario"], Scenario):
+            raise EnvError("reset options: 'scenario' must be a Scenario and come alone")
+        return options["scenario"]
+    known = {"fault_bus", "fault_duration", "fault_start"}
+    unknown = set(options) - known
+    if unknown:
+        raise EnvError(f"reset options: unknown key(s) {', '.join(sorted(unknown))}; use {', '.join(sorted(known))}")
+    bus = options.get("fault_bus")
+    duration = float(options.get("fault_duration", 0.0))
+    if bus is not None and duration == 0.0 and "fault_duration" not in options:
+        raise EnvError("reset options: a fault_bus needs a fault_duration (s)")
+    return Scenario(None if bus is None else _bus_number(bus), float(options.get("fault_start", fault_start)), duration)
+
+
+def _bus_number(bus) -> int:
+    if isinstance(bus, bool) or not isinstance(bus, (int, np.integer)) and not (isinstance(bus, float)
+                                                                               and bus.is_integer()):
+        raise EnvError(f"IEEE39LoadShedding: fault bus {bus!r} is not a bus number")
+    return int(bus)
+
+
+def _check_numbers(**values) -> None:
+    """Every argument a finite number, and every one but the Eq. 1 weights and fault_start > 0."""
+    may_be_zero = {"c1", "c2", "c3", "prefault_penalty", "unstable_penalty", "min_shed", "fault_start"}
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise EnvError(f"IEEE39LoadShedding: {name} = {value!r} must be a number")
+        if not math.isfinite(value) or value < 0 or (value == 0 and name not in may_be_zero):
+            bound = ">= 0" if name in may_be_zero else "> 0"
+            raise EnvError(f"IEEE39LoadShedding: {name} = {value} must be a finite number {bound}")
+
+
+def _check_grid(t_end: float, control_interval: float, sample_interval: float, dt: float) -> None:
+    """The time grid nests: t_end a multiple of control_interval, of sample_interval, of dt."""
+    for big, small, a, b in ((t_end, control_interval, "t_end", "control_interval"),
+                             (control_interval, sample_interval, "control_interval", "sample_interval"),
+                             (sample_interval, dt, "sample_interval", "dt")):
+        n = round(big / small)
+        if n < 1 or abs(n * small - big) > 1e-9:
+            raise EnvError(f"IEEE39LoadShedding: {a} = {big} must be a whole multiple of {b} = {small}")

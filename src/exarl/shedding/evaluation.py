@@ -1,0 +1,210 @@
+"""Per-case evaluation: a policy and the baselines on the same faults, side by side.
+
+:func:`run` plays one controller on a list of scenarios in one batched simulation and returns
+one :class:`CaseResult` per scenario: Eq. 1's total reward, whether every observed bus meets
+the recovery envelope (0.8 / 0.9 / 0.95 pu within 0.33 / 0.5 / 1.5 s of clearing, for good),
+MW shed per controlled bus, and the time after clearing from which each observed bus holds
+0.8 / 0.9 / 0.95 pu. :func:`compare` does it for every controller and writes the table.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from exarl.grid.recovery import LEVELS, recovery_figures
+from exarl.grid.scenario import Scenario
+from exarl.shedding.baselines import OpenLoopSchedule, open_loop_family, refine, schedule
+from exarl.shedding.env import CONTROLLED, OBSERVED, LoadSheddingEnv
+
+ENV_ONLY = ("scenarios", "fault_buses", "fault_durations")
+"""Training-time env arguments that do not apply when the scenarios are given."""
+
+
+@dataclass
+class CaseResult:
+    """One controller on one scenario."""
+
+    controller: str
+    fault_bus: int | None
+    fault_duration: float
+    reward: float
+    meets_envelope: bool
+    shed_mw: dict[int, float]
+    """MW shed at each controlled bus over the episode."""
+    recovery_s: dict[int, dict[float, float]]
+    """Per observed bus, per level: seconds after clearing from which |V| stays above it (inf: never)."""
+    steps: int
+    diverged: bool = False
+    schedule: list = field(default_factory=list)
+    """For an open-loop schedule: the fraction shed per bus, per control step."""
+
+    @property
+    def case(self) -> str:
+        return "no fault" if self.fault_bus is None else f"bus {self.fault_bus}, {self.fault_duration:g} s"
+
+
+def env_kwargs(kwargs: dict) -> dict:
+    """A trained env's arguments minus those that choose scenarios (the evaluation does)."""
+    return {k: v for k, v in kwargs.items() if k not in ENV_ONLY}
+
+
+def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None) -> list[CaseResult]:
+    """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``."""
+    kwargs = env_kwargs(kwargs or {})
+    if controller.history:
+        kwargs["history"] = controller.history
+    env = LoadSheddingEnv(num_envs=len(scenarios), record=True, **kwargs)
+    obs = env.reset_to(scenarios)
+    controller.reset(scenarios)
+    k = len(scenarios)
+    total, steps = np.zeros(k), np.zeros(k, int)
+    active = np.ones(k, bool)
+    while active.any():  # an ended episode sheds no more (step masks it): online is its final state
+        obs, reward, done = env.step(controller.act(env.sim.t, obs), active)
+        total += np.where(active, reward, 0.0)
+        steps += active
+        active &= ~done
+    trace = env.sim.trace()
+    shed_mw = (1.0 - env.sim.online.T) * env.initial_load_pu * 100.0
+    return [_case_result(controller.name, s, total[i], steps[i], env, trace, i, shed_mw[i])
+            for i, s in enumerate(scenarios)]
+
+
+def _case_result(name: str, s: Scenario, reward: float, steps: int, env: LoadSheddingEnv, trace: dict, i: int,
+                 shed_mw: np.ndarray) -> CaseResult:
+    t = trace["t"]
+    t_stop = steps * env.control_interval
+    upto = t <= t_stop + 1e-9
+    clear = s.fault_end if s.has_fault else env.fault_start
+    recovery, meets = {}, True
+    buses = list(trace["buses"])
+    for bus in OBSERVED:
+        v = np.abs(trace["v"][upto, buses.index(bus), i])
+        fig = recovery_figures(t[upto], v, clear)
+        recovery[bus] = {level: fig[f"t_{level:g}"] for level in LEVELS}
+        meets &= fig["meets_envelope"]
+    diverged = bool(env.sim.diverged[i])
+    return CaseResult(name, s.fault_bus if s.has_fault else None, s.fault_duration if s.has_fault else 0.0,
+                      float(reward), bool(meets and not diverged), dict(zip(CONTROLLED, map(float, shed_mw))),
+                      recovery, int(steps), diverged)
+
+
+def best_open_loop(scenarios: Sequence[Scenario], kwargs: dict | None = None, batch: int = 512) -> list[CaseResult]:
+    """Per scenario, the best-reward schedule of :func:`~exarl.shedding.baselines.open_loop_family`
+    (totals 0, 20, .., 100 % per bus, from the fault's step or the next; then ±10 % per bus
+    around the best), and the best-reward one of those that meets the envelope (if any does):
+    two results per scenario, ``best open loop`` and ``best open loop meeting the envelope``."""
+    kwargs = env_kwargs(kwargs or {})
+    probe = LoadSheddingEnv(num_envs=1, **kwargs)
+    n_steps, dt = probe.max_steps, probe.control_interval
+    out = []
+    for s in scenarios:
+        fault_step = int(math.ceil((s.fault_start if s.has_fault else probe.fault_start) / dt - 1e-9))
+        tried = _run_schedules(s, open_loop_family(fault_step, n_steps), kwargs, batch)
+        for passing, name in ((False, "best open loop"), (True, "best open loop meeting the envelope")):
+            pool = [rf for rf in tried if rf[0].meets_envelope or not passing]
+            if not pool:
+                continue
+            first, f = max(pool, key=lambda rf: rf[0].reward)
+            start = int(np.flatnonzero(f.any(axis=1))[0]) if f.any() else fault_step
+            finer = [schedule(t, start, n_steps) for t in refine(f.sum(axis=0))]
+            pool += [rf for rf in _run_schedules(s, finer, kwargs, batch) if rf[0].meets_envelope or not passing]
+            r, f = max(pool, key=lambda rf: rf[0].reward)
+            out.append(dataclasses.replace(r, controller=name, schedule=f[np.any(f > 0, axis=1)].tolist()))
+    return out
+
+
+def _run_schedules(s: Scenario, family: list[np.ndarray], kwargs: dict, batch: int) -> list[tuple]:
+    """(result, schedule) of every schedule of ``family`` on scenario ``s``."""
+    out = []
+    for start in range(0, len(family), batch):
+        part = np.array(family[start:start + batch])
+        out += zip(run(OpenLoopSchedule(part), [s] * len(part), kwargs), part)
+    return out
+
+
+def table_rows(results: Sequence[CaseResult]) -> list[dict]:
+    """Flat rows (one per controller and case) for CSV / JSON."""
+    rows = []
+    for r in results:
+        row = {"controller": r.controller, "fault_bus": r.fault_bus, "fault_duration": r.fault_duration,
+               "reward": round(r.reward, 3), "meets_envelope": r.meets_envelope, "diverged": r.diverged,
+               "steps": r.steps}
+        row.update({f"shed_mw_{b}": round(mw, 2) for b, mw in r.shed_mw.items()})
+        for bus, times in r.recovery_s.items():
+            row.update({f"t{level:g}_{bus}": (None if math.isinf(x) else round(x, 3)) for level, x in times.items()})
+        rows.append(row)
+    return rows
+
+
+def to_csv(results: Sequence[CaseResult]) -> str:
+    rows = table_rows(results)
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+def to_markdown(results: Sequence[CaseResult], title: str = "") -> str:
+    """Two tables: per case and controller (reward, envelope, MW shed, seconds after clearing
+    to 0.8 / 0.9 / 0.95 pu at each observed bus), and per controller the totals."""
+    lines = [f"### {title}", ""] if title else []
+    lines += ["| case | controller | reward | envelope | MW shed 504 / 507 / 518 | "
+              + " | ".join(f"{b}: s to 0.8 / 0.9 / 0.95 pu" for b in OBSERVED) + " |",
+              "|---|---|---|---|---|" + "---|" * len(OBSERVED)]
+    for r in sorted(results, key=lambda r: (r.fault_bus is None, r.fault_bus or 0, r.fault_duration)):
+        shed = " / ".join(f"{r.shed_mw[b]:.0f}" for b in CONTROLLED)
+        rec = " | ".join(" / ".join(_seconds(r.recovery_s[b][lv]) for lv in LEVELS) for b in OBSERVED)
+        lines.append(f"| {r.case} | {r.controller} | {r.reward:.1f}{' (diverged)' if r.diverged else ''} | "
+                     f"{'pass' if r.meets_envelope else 'FAIL'} | {shed} | {rec} |")
+    lines += ["", "| controller | total reward | envelope passed | MW shed in all |", "|---|---|---|---|"]
+    for name, group in summary(results).items():
+        lines.append(f"| {name} | {group['total_reward']:.1f} | {group['passed']} / {group['cases']} | "
+                     f"{group['shed_mw']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def summary(results: Sequence[CaseResult]) -> dict[str, dict]:
+    """Per controller: total reward, cases passing the envelope, MW shed in all."""
+    out: dict[str, dict] = {}
+    for r in results:
+        g = out.setdefault(r.controller, {"total_reward": 0.0, "passed": 0, "cases": 0, "shed_mw": 0.0})
+        g["total_reward"] += r.reward
+        g["passed"] += int(r.meets_envelope)
+        g["cases"] += 1
+        g["shed_mw"] += sum(r.shed_mw.values())
+    return out
+
+
+def _seconds(x: float) -> str:
+    return "never" if math.isinf(x) else f"{x:.2f}"
+
+
+def to_json(results: Sequence[CaseResult]) -> str:
+    return json.dumps({"cases": table_rows(results), "summary": summary(results)}, default=_json_default)
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(type(value))
+
+
+def write(results: Sequence[CaseResult], directory: Path, stem: str, title: str = "") -> tuple[Path, Path]:
+    """``directory/stem.csv`` and ``stem.md``; returns both paths."""
+    directory.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = directory / f"{stem}.csv", directory / f"{stem}.md"
+    csv_path.write_text(to_csv(results))
+    md_path.write_text(to_markdown(results, title))
+    return csv_path, md_path
+

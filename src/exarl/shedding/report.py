@@ -1,0 +1,77 @@
+"""``exarl evaluate RUN --cases SET``: a trained policy and every baseline on the same faults.
+
+The table is printed (or one JSON object with ``--json``) and saved as
+``RUN_DIR/cases_<SET>.csv`` and ``.md`` (next to the policy file when given one).
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import sys
+import tomllib
+from pathlib import Path
+
+from exarl.errors import ConfigError, ExarlError
+from exarl.shedding import baselines as bl
+from exarl.shedding import evaluation
+from exarl.shedding.env import LoadSheddingEnv
+from exarl.shedding.scenarios import scenario_set
+
+GRID_ENV = "exarl/IEEE39LoadShedding-v0"
+
+
+def baseline_controllers() -> list:
+    """The baselines every per-case table shows (the open-loop search comes on top)."""
+    return [bl.NoAction(), bl.UVLSRelay(bl.WSCC_STAGES, name="UVLS relay (WSCC-style)"),
+            bl.UVLSRelay(bl.FAST_STAGES, name="UVLS relay (fast)"), bl.ShedWhileLow()]
+
+
+def parse_env_overrides(items: list[str], known: dict) -> dict:
+    """``KEY=VALUE`` strings (TOML values) over the env keyword arguments ``known``."""
+    allowed = set(inspect.signature(LoadSheddingEnv).parameters) - {"num_envs", "record", *evaluation.ENV_ONLY}
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. --set hard_limit_s=4")
+        if key not in allowed:
+            hint = difflib.get_close_matches(key, allowed, n=1)
+            raise ConfigError(f"--set {key}: not an argument of the load-shedding env"
+                              + (f" (did you mean '{hint[0]}'?)" if hint else f"; one of {', '.join(sorted(allowed))}"))
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[key] = value
+    return {**known, **out}
+
+
+def evaluate_cases(policy_path: str, cases: str, overrides: list[str], search: bool = True,
+                   as_json: bool = False) -> int:
+    from exarl.api import LoadedPolicy
+
+    policy = LoadedPolicy(policy_path)
+    env = policy.meta["env"]
+    if env["id"] != GRID_ENV:
+        raise ConfigError(f"--cases needs a policy trained on {GRID_ENV}; {policy_path} was trained on {env['id']}")
+    scenarios = scenario_set(cases)
+    kwargs = parse_env_overrides(overrides, evaluation.env_kwargs(env.get("kwargs", {})))
+    controllers = [bl.PolicyController(policy)] + baseline_controllers()
+    results = [r for c in controllers for r in evaluation.run(c, scenarios, kwargs)]
+    if search:
+        results += evaluation.best_open_loop(scenarios, kwargs)
+    stem = f"cases_{Path(cases).stem if cases not in ('train', 'unseen') else cases}"
+    directory = Path(policy_path) if Path(policy_path).is_dir() else Path(policy_path).parent
+    title = f"{policy_path} on '{cases}' ({len(scenarios)} cases)"
+    try:
+        csv_path, md_path = evaluation.write(results, directory, stem, title)
+    except OSError as err:
+        raise ExarlError(f"cannot write the table into {directory}: {err}") from None
+    if as_json:
+        print(evaluation.to_json(results))
+    else:
+        print(evaluation.to_markdown(results, title))
+        print(f"exarl: saved {csv_path} and {md_path}", file=sys.stderr)
+    return 0

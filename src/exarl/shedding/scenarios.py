@@ -1,0 +1,113 @@
+"""Fault scenario sets of the load-shedding application: the training cases, cases never
+trained on, and user files.
+
+>>> [(s.fault_bus, s.fault_duration) for s in TRAIN][:3]
+[(4, 0.05), (4, 0.08), (15, 0.05)]
+>>> len(UNSEEN)
+27
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Sequence
+
+from exarl.errors import EnvError
+from exarl.grid.scenario import Scenario
+
+TRAIN = tuple(Scenario(bus, 1.0, duration) for bus in (4, 15, 21) for duration in (0.05, 0.08)) + (Scenario(),)
+"""The paper's training faults (buses 4, 15, 21 cleared after 0.05 or 0.08 s at t = 1 s) and the
+no-fault episode: 7 cases."""
+
+UNSEEN = (
+    tuple(Scenario(bus, 1.0, 0.1) for bus in (4, 15, 21))
+    + tuple(Scenario(bus, 1.0, duration) for bus in (3, 5, 6, 7, 8, 14, 16, 17, 18) for duration in (0.05, 0.1))
+    + tuple(Scenario(bus, 1.0, 0.1) for bus in (2, 9, 24, 26, 27, 39))
+)
+"""27 faults never trained on: 0.1-s faults at the training buses (bus 15 is the paper's Fig. 3b
+case), faults near the motor loads at nine other buses (0.05 and 0.1 s; all stall motors and
+delay the recovery without shedding) and six remote 0.1-s faults that recover without help."""
+
+SETS = {"train": TRAIN, "unseen": UNSEEN}
+COLUMNS = ("fault_bus", "fault_duration", "fault_start")
+
+
+def scenario_set(spec: str | Path | Sequence) -> tuple[Scenario, ...]:
+    """A named set (``train``, ``unseen``), a CSV file, or a list of scenarios / mappings with
+    ``fault_bus``, ``fault_duration`` and optionally ``fault_start`` (a missing or null bus: no fault)."""
+    if isinstance(spec, (str, Path)):
+        if str(spec) in SETS:
+            return SETS[str(spec)]
+        return read_scenarios(spec)
+    return tuple(_scenario(item, f"scenario {i}") for i, item in enumerate(spec))
+
+
+def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
+    """Scenarios from a CSV file with a ``fault_bus,fault_duration[,fault_start]`` header.
+
+    An empty ``fault_bus`` is the no-fault episode. Errors name the file and line.
+    """
+    path = Path(path)
+    names = ", ".join(SETS)
+    if not path.is_file():
+        what = "is a directory" if path.is_dir() else "not found"
+        raise EnvError(f"scenario file {path}: {what} (or use a named set: {names})")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise EnvError(f"scenario file {path}: cannot read it as text ({err})") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0]][:2] != list(COLUMNS[:2]):
+        raise EnvError(f"{path}:1: expected the header 'fault_bus,fault_duration[,fault_start]'")
+    header = [c.strip() for c in rows[0]]
+    unknown = set(header) - set(COLUMNS)
+    if unknown:
+        raise EnvError(f"{path}:1: unknown column(s) {', '.join(sorted(unknown))}; columns are {', '.join(COLUMNS)}")
+    out = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not any(c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise EnvError(f"{path}:{line}: {len(row)} values for the {len(header)} columns {', '.join(header)}")
+        out.append(_scenario(dict(zip(header, (c.strip() for c in row))), f"{path}:{line}"))
+    if not out:
+        raise EnvError(f"{path}: no scenarios after the header")
+    return tuple(out)
+
+
+def _scenario(item, where: str) -> Scenario:
+    """One scenario from a Scenario or a mapping of (string or number) fields, checked."""
+    if isinstance(item, Scenario):
+        return check_scenario(item, where)
+    if not isinstance(item, dict):
+        raise EnvError(f"{where}: expected a table with {', '.join(COLUMNS)}, got {item!r}")
+    unknown = set(item) - set(COLUMNS)
+    if unknown:
+        raise EnvError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; keys are {', '.join(COLUMNS)}")
+    bus = item.get("fault_bus")
+    try:
+        bus = None if bus in (None, "") else _integer(bus)
+        duration = float(item.get("fault_duration", 0.0) or 0.0)
+        start = float(item.get("fault_start", 1.0) or 1.0)
+    except (TypeError, ValueError):
+        raise EnvError(f"{where}: fault_bus must be a bus number and fault_duration / fault_start numbers, "
+                       f"got {item!r}") from None
+    return check_scenario(Scenario(bus, start, duration), where)
+
+
+def _integer(value) -> int:
+    number = float(value)
+    if not number.is_integer():
+        raise ValueError(value)
+    return int(number)
+
+
+def check_scenario(s: Scenario, where: str) -> Scenario:
+    """``s`` itself if its times are finite and non-negative."""
+    for name in ("fault_duration", "fault_start"):
+        value = getattr(s, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise EnvError(f"{where}: {name} = {value} must be a finite number >= 0")
+    return s

@@ -1,0 +1,205 @@
+"""The IEEE 39-bus load-shedding environment: Gymnasium API, scenarios, Eq. 1, bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import exarl  # noqa: F401  (registers the Gymnasium ids)
+from exarl.errors import EnvError
+from exarl.grid.recovery import envelope
+from exarl.grid.scenario import Scenario
+from exarl.shedding.env import LoadSheddingEnv, LoadSheddingGymEnv, Reward
+from exarl.shedding.scenarios import TRAIN
+
+NO_ACTION = np.zeros((2, 3))
+ACTIVE = np.ones(2, bool)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return LoadSheddingEnv(num_envs=2, t_end=1.6)
+
+
+def test_envelope_matches_the_recovery_standard():
+    np.testing.assert_array_equal(envelope([-1.0, 0.0, 0.32, 0.33, 0.49, 0.5, 1.49, 1.5, 9.0]),
+                                  [0.95, 0.7, 0.7, 0.8, 0.8, 0.9, 0.9, 0.95, 0.95])
+
+
+def test_gym_make_gives_a_checked_gymnasium_env():
+    env = gym.make("exarl/IEEE39LoadShedding-v0", t_end=1.5)
+    with pytest.warns(UserWarning, match="symmetric"):   # the action box is in physical units: (-0.2, 0)
+        check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs) and isinstance(info["scenario"], Scenario)
+
+
+def test_reset_options_pick_the_fault():
+    env = LoadSheddingGymEnv(t_end=1.5)
+    _, info = env.reset(options={"fault_bus": 15, "fault_duration": 0.1})
+    assert info["scenario"] == Scenario(15, 1.0, 0.1)
+    _, info = env.reset(options={"fault_bus": None})
+    assert not info["scenario"].has_fault
+    with pytest.raises(EnvError, match="unknown key"):
+        env.reset(options={"bus": 15})
+    with pytest.raises(EnvError, match="no bus 999"):
+        env.reset(options={"fault_bus": 999, "fault_duration": 0.1})
+    with pytest.raises(EnvError, match="fault_duration"):
+        env.reset(options={"fault_bus": 15})
+
+
+def test_scenario_is_a_function_of_the_seed(env):
+    assert env.scenario(5) == env.scenario(5)
+    drawn = {(env.scenario(s).fault_bus, env.scenario(s).fault_duration) for s in range(60)}
+    assert drawn == {(b, d) for b in (4, 15, 21) for d in (0.0, 0.05, 0.08)}
+
+
+def test_a_scenario_list_is_played_by_seed_modulo_its_length():
+    env = LoadSheddingEnv(num_envs=1, scenarios="train", t_end=1.5)
+    assert [env.scenario(s) for s in range(len(TRAIN) + 1)] == [*TRAIN, TRAIN[0]]
+
+
+def test_observation_layout(env):
+    obs = env.reset_to([Scenario(), Scenario()])
+    assert obs.shape == (2, 7) and env.observation_space.shape == (7,)
+    np.testing.assert_allclose(obs[:, 4:], 1.0)  # all load still online
+    assert np.all((obs[:, :4] > 0.9) & (obs[:, :4] < 1.1))
+
+
+def test_no_fault_no_action_costs_nothing(env):
+    env.reset_to([Scenario(), Scenario()])
+    total, done = np.zeros(2), np.zeros(2, bool)
+    while not done.all():
+        _, r, d = env.step(NO_ACTION, ~done)
+        total += np.where(done, 0, r)
+        done |= d
+    np.testing.assert_array_equal(total, 0.0)
+    assert env.steps == 16  # 1.6 s of 0.1 s control steps
+
+
+def test_prefault_shed_is_penalised_and_charged(env):
+    env.reset_to([Scenario(4, 1.0, 0.05), Scenario(4, 1.0, 0.05)])
+    shed = np.array([[-0.2, 0.0, 0.0], [-0.005, 0.0, 0.0]])  # second is below the 1 % threshold
+    obs, r, _ = env.step(shed, ACTIVE)
+    assert r[0] == pytest.approx(-100.0 - 150.0 * 0.2 * env.initial_load_pu[0])
+    assert r[1] == 0.0
+    assert obs[0, 4] == pytest.approx(0.8) and obs[1, 4] == 1.0
+
+
+def test_shed_is_capped_at_all_of_the_load_and_more_is_invalid(env):
+    env.reset_to([Scenario(), Scenario()])
+    for _ in range(5):
+        env.step(np.array([[-0.2, 0, 0], [0, 0, 0]]), ACTIVE)  # 5 x 20 % = all of bus 504
+    obs, r, _ = env.step(np.array([[-0.2, 0, 0], [0, 0, 0]]), ACTIVE)
+    assert obs[0, 4] == pytest.approx(0.0) and env.sim.online[0, 0] >= 0.0
+    assert r[0] == pytest.approx(-100.0 - 3.0)  # still pre-fault: penalty + invalid, nothing shed
+
+
+def test_unrecovered_voltage_ends_the_episode_with_minus_m():
+    env = LoadSheddingEnv(num_envs=1, t_end=8.0, hard_limit_s=0.3)
+    env.reset_to([Scenario(4, 1.0, 0.08)])
+    rewards, done = [], False
+    while not done:
+        _, r, d = env.step(np.zeros((1, 3)), np.ones(1, bool))
+        rewards.append(r[0])
+        done = d[0]
+    assert rewards[-1] == -1000.0
+    assert env.sim.t == pytest.approx(1.4, abs=1e-9)  # first step ending after clearing + 0.3 s
+
+
+class TestRewardOnHandBuiltTraces:
+    """Eq. 1 term by term: one episode faulted at 1.0 s, cleared at 1.05 s."""
+
+    reward = Reward(hard_limit_s=4.0)
+    start, clear = np.array([1.0]), np.array([1.05])
+    none = np.zeros((1, 3))
+
+    def at(self, t, v, shed=None, invalid=None, prefault=None):
+        shed, invalid = (self.none if x is None else np.array([x], float) for x in (shed, invalid))
+        prefault = self.none if prefault is None else np.array([prefault], float)
+        r, unstable = self.reward(t, self.start, self.clear, np.array([v], float), shed, invalid, prefault)
+        return float(r[0]), bool(unstable[0])
+
+    @pytest.mark.parametrize("t,level", [(1.05 + 0.1, 0.7), (1.05 + 0.4, 0.8), (1.05 + 1.0, 0.9), (1.05 + 2.0, 0.95),
+                                         (0.5, 0.95)])
+    def test_each_envelope_segment(self, t, level):
+        v = [level - 0.1, level, level + 0.1, level - 0.05]
+        assert self.at(t, v) == (pytest.approx(260.0 * (-0.1 - 0.05)), False)
+
+    def test_no_voltage_term_while_faulted(self):
+        assert self.at(1.05, [0.0] * 4) == (0.0, False)
+
+    def test_minus_m_after_the_hard_limit(self):
+        assert self.at(1.05 + 4.1, [0.96, 0.96, 0.94, 0.96]) == (-1000.0, True)
+        assert self.at(1.05 + 3.9, [0.96, 0.96, 0.94, 0.96])[1] is False
+
+    def test_shed_cost_invalid_and_prefault_penalties(self):
+        r, _ = self.at(0.5, [1.0] * 4, shed=[0.5, 0.0, 0.1], invalid=[0, 1, 0], prefault=[1, 1, 0])
+        assert r == pytest.approx(-150.0 * 0.6 - 3.0 - 2 * 100.0)
+
+
+def test_batched_env_equals_the_single_env():
+    scenarios = [Scenario(4, 1.0, 0.08), Scenario(15, 1.0, 0.05), Scenario()]
+    actions = np.tile([[-0.1, -0.05, 0.0]], (3, 1))
+    batch = LoadSheddingEnv(num_envs=3, t_end=1.5)
+    obs_b = batch.reset_to(scenarios)
+    singles = [LoadSheddingEnv(num_envs=1, t_end=1.5) for _ in scenarios]
+    obs_s = [e.reset_to([s]) for e, s in zip(singles, scenarios)]
+    for _ in range(15):
+        obs_b, r_b, d_b = batch.step(actions, np.ones(3, bool))
+        for i, e in enumerate(singles):
+            o, r, d = e.step(actions[i:i + 1], np.ones(1, bool))
+            np.testing.assert_allclose(o[0], obs_b[i], rtol=0, atol=1e-12)
+            assert r[0] == pytest.approx(r_b[i], abs=1e-9) and d[0] == d_b[i]
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"case": "nope"}, "case='nope'"),
+    ({"fault_buses": [999]}, "no bus 999"),
+    ({"fault_buses": ["a"]}, "not a bus number"),
+    ({"fault_durations": [-0.1]}, "fault_duration"),
+    ({"fault_durations": []}, "must not be empty"),
+    ({"t_end": float("nan")}, "t_end"),
+    ({"t_end": 0.0}, "t_end"),
+    ({"t_end": 8.05}, "whole multiple"),
+    ({"dt": -0.005}, "dt"),
+    ({"hard_limit_s": float("inf")}, "hard_limit_s"),
+    ({"history": 0}, "history"),
+    ({"history": 1.5}, "history"),
+    ({"c1": -1.0}, "c1"),
+    ({"min_shed": 0.5}, "min_shed"),
+    ({"scenarios": "nope.csv"}, "not found"),
+    ({"scenarios": [{"fault_bus": 4, "fault_duration": "x"}]}, "scenario 0"),
+    ({"scenarios": [{"fault_bus": 4, "fault_duration": 7.5}]}, "not before t_end"),
+    ({"scenarios": [{"bus": 4}]}, "unknown key"),
+])
+def test_bad_arguments_are_named(kwargs, match):
+    with pytest.raises(EnvError, match=match):
+        LoadSheddingEnv(num_envs=1, **kwargs)
+
+
+@pytest.mark.parametrize("action,match", [
+    (np.array([np.nan, 0.0, 0.0]), "non-finite"),
+    (np.array([-np.inf, 0.0, 0.0]), "non-finite"),
+    (np.zeros(4), "shape"),
+    (np.zeros((1, 3)), "shape"),
+])
+def test_bad_actions_are_errors(action, match):
+    env = LoadSheddingGymEnv(t_end=0.3)
+    env.reset(seed=0)
+    with pytest.raises(EnvError, match=match):
+        env.step(action)
+
+
+def test_gymnasium_wrapper_runs_one_episode_and_reports_the_shed():
+    env = LoadSheddingGymEnv(t_end=0.3)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (7,) and isinstance(info["scenario"], Scenario)
+    steps, done = 0, False
+    while not done:
+        obs, r, terminated, truncated, info = env.step(np.array([-0.1, 0.0, 0.0]) if steps == 0 else np.zeros(3))
+        if steps == 0:
+            assert info["shed_mw"][504] == pytest.approx(0.1 * env.batch.initial_load_pu[0] * 100)
+        done = terminated or truncated
+        steps += 1
+    assert steps == 3 and truncated
