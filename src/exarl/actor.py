@@ -40,13 +40,15 @@ class Partial:
     """(n, obs_dim) sum of the observations each candidate's policy saw."""
     obs_sq: np.ndarray
     """(n, obs_dim) sum of their squares."""
+    env_s: float = 0.0
+    """Seconds the rollouts spent inside the env (the simulation)."""
 
     @classmethod
-    def of_returns(cls, indices, returns: np.ndarray, obs_dim: int) -> Partial:
+    def of_returns(cls, indices, returns: np.ndarray, obs_dim: int, env_s: float = 0.0) -> Partial:
         """Evaluation results: returns only (evaluation feeds no statistics)."""
         n = len(returns)
         return cls(np.asarray(indices, dtype=np.int64), np.asarray(returns, dtype=np.float64),
-                   np.zeros(n, dtype=np.int64), np.zeros((n, obs_dim)), np.zeros((n, obs_dim)))
+                   np.zeros(n, dtype=np.int64), np.zeros((n, obs_dim)), np.zeros((n, obs_dim)), env_s)
 
 
 def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
@@ -97,6 +99,7 @@ class Actor:
         steps = np.zeros(len(indices), dtype=np.int64)
         obs_sum = np.zeros((len(indices), self.obs_dim))
         obs_sq = np.zeros((len(indices), self.obs_dim))
+        env_s = 0.0
         for start in range(0, len(indices), self.batch):
             chunk = slice(start, start + self.batch)
             idx = indices[chunk]
@@ -105,17 +108,18 @@ class Actor:
             seeds = np.array([candidates.episode_seeds(idx, e) for e in range(n_ep)]).T.reshape(-1)
             out = run_episodes(self.pool, net, self.head, candidates.normalizer, seeds.tolist(),
                                candidates.reward_shift)
+            env_s += out.env_s
             rows = lambda a: a[:n * n_ep].reshape(n, n_ep, *a.shape[1:])  # noqa: E731
             for e in range(n_ep):  # summed in episode order: the same bits however rows are pooled
                 returns[chunk] += rows(out.returns)[:, e] / n_ep
                 steps[chunk] += rows(out.steps)[:, e]
                 obs_sum[chunk] += rows(out.obs_sum)[:, e]
                 obs_sq[chunk] += rows(out.obs_sq)[:, e]
-        return Partial(indices, returns, steps, obs_sum, obs_sq)
+        return Partial(indices, returns, steps, obs_sum, obs_sq, env_s)
 
     def evaluate(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
                  episodes: int | range) -> np.ndarray:
-        """Returns of theta itself, no reward shift; feeds no normalizer.
+        """Returns of theta itself, no reward shift; feeds no normalizer (env seconds: ``last_env_s``).
 
         ``episodes``: a count (episodes 0..n-1) or the range of episode ids to run (a workflow
         splits one evaluation over actors); episode e always starts from the same seed (seed e
@@ -124,12 +128,13 @@ class Actor:
         ids_all = range(episodes) if isinstance(episodes, int) else episodes
         self._fit(-(-len(ids_all) // self.episodes))
         fixed = self.config.agent.env_seeds == "fixed"
-        returns = []
+        returns, self.last_env_s = [], 0.0
         for start in range(0, len(ids_all), self.pool.num_envs):
             ids = ids_all[start:start + self.pool.num_envs]
             net = self._bind(np.repeat(theta[None], len(ids), axis=0))
             seeds = list(ids) if fixed else [noise.eval_seed(seed, iteration, e) for e in ids]
             out = run_episodes(self.pool, net, self.head, normalizer, seeds)
+            self.last_env_s += out.env_s
             returns.extend(out.returns[:len(ids)])
         return np.array(returns)
 

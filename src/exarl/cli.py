@@ -49,9 +49,14 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--no-search", action="store_true",
                           help="with --cases: leave out the best open-loop schedule (a search of ~500 episodes per case)")
 
-    plot = sub.add_parser("plot", help="learning curve(s) to PNG")
-    plot.add_argument("runs", nargs="+", help="run directories (several share one figure)")
+    plot = sub.add_parser("plot", help="learning curve(s) to PNG; --recovery / --scaling for the IEEE 39-bus figures")
+    plot.add_argument("runs", nargs="*", help="run directories (several share one figure)")
     plot.add_argument("--out", help="PNG path (default RUN_DIR/learning_curve.png, or learning_curves.png)")
+    plot.add_argument("--band", action="store_true",
+                      help="group the runs by config (seed aside): mean and min-max band of the evaluation return")
+    plot.add_argument("--recovery", metavar="BUS:SECONDS",
+                      help="IEEE 39-bus run: bus voltages after that fault for the policy and the baselines (paper Fig. 3b)")
+    plot.add_argument("--scaling", metavar="CSV", help="speed-up vs ranks from a CSV (workflow, ranks, speedup, kind)")
 
     sub.add_parser("envs", help="list the environments exarl knows")
     return parser
@@ -247,11 +252,35 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from exarl.plots import learning_curve
+    from exarl.errors import ConfigError
+    from exarl.plots import learning_curve, learning_curve_bands, scaling_curve
 
+    if args.scaling:
+        if args.runs or args.band or args.recovery:
+            raise ConfigError("--scaling CSV draws that file alone: no run directories, --band or --recovery")
+        print(scaling_curve(_readable(args.scaling), args.out or Path(args.scaling).with_suffix(".png")))
+        return EXIT_OK
+    if not args.runs:
+        raise ConfigError("plot: name at least one run directory (or --scaling CSV)")
+    if args.recovery:
+        if len(args.runs) != 1 or args.band:
+            raise ConfigError("--recovery BUS:SECONDS takes one run directory")
+        from exarl.shedding.report import plot_recovery
+
+        print(plot_recovery(args.runs[0], args.recovery, args.out))
+        return EXIT_OK
+    draw = learning_curve_bands if args.band else learning_curve
     out = args.out or (Path(args.runs[0]) / "learning_curve.png" if len(args.runs) == 1 else "learning_curves.png")
-    print(learning_curve(args.runs, out))
+    print(draw(args.runs, out))
     return EXIT_OK
+
+
+def _readable(path: str) -> str:
+    from exarl.errors import ConfigError
+
+    if not Path(path).is_file():
+        raise ConfigError(f"{path}: no such file")
+    return path
 
 
 def cmd_envs(args) -> int:

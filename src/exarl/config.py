@@ -20,6 +20,9 @@ from exarl.agents.ars import ENV_SEEDINGS
 from exarl.errors import ConfigError
 
 
+INITS = ("zero", "random", "random-output0")
+
+
 @dataclass
 class EnvConfig:
     id: str = "Pendulum-v1"
@@ -69,7 +72,10 @@ class AgentConfig:
     ones) or ``fixed`` (episode e of every candidate and of the in-training evaluation starts
     from seed e, every iteration: a fixed training set, e.g. the grid env's training cases)."""
     init: str = "zero"
-    """Initial parameters: ``zero`` or ``random`` (scaled normal, from the seed)."""
+    """Initial parameters: ``zero``, ``random`` (weights N(0, 1/fan_in), biases 0, from the seed)
+    or ``random-output0`` (random, but a zero output layer: the policy starts at output 0 while
+    its hidden layers already respond to the input; with LSTMs, from all-zero parameters only
+    the output bias gets a first-order gradient)."""
 
 
 @dataclass
@@ -132,7 +138,7 @@ class Config:
             (a.noise <= 0, f"agent.noise = {a.noise} must be > 0"),
             (not 0 < a.decay <= 1, f"agent.decay = {a.decay} must be in (0, 1]"),
             (a.episodes_per_candidate < 1, "agent.episodes_per_candidate must be >= 1"),
-            (a.init not in ("zero", "random"), f"agent.init = {a.init!r} must be 'zero' or 'random'"),
+            (a.init not in INITS, f"agent.init = {a.init!r} must be one of {', '.join(INITS)}"),
             (a.env_seeds not in ENV_SEEDINGS,
              f"agent.env_seeds = {a.env_seeds!r} must be one of {', '.join(ENV_SEEDINGS)}"),
             (p.kind not in ("linear", "mlp", "lstm"), f"policy.kind = {p.kind!r} must be linear, mlp or lstm"),

@@ -43,11 +43,11 @@ class Layout:
             start += n
         return out
 
-    def init(self, rng: np.random.Generator) -> np.ndarray:
-        """Random flat parameters: weights ~ N(0, 1/fan_in), biases 0."""
+    def init(self, rng: np.random.Generator, zero: tuple[str, ...] = ()) -> np.ndarray:
+        """Random flat parameters: weights ~ N(0, 1/fan_in), biases and the blocks in ``zero`` 0."""
         parts = []
         for name, shape in self.blocks:
-            if name.startswith("b"):
+            if name.startswith("b") or name in zero:
                 parts.append(np.zeros(math.prod(shape)))
             else:
                 parts.append(rng.standard_normal(math.prod(shape)) / np.sqrt(shape[-1]))
@@ -65,12 +65,15 @@ class Policy:
 
     kind: str
 
-    def __init__(self, obs_dim: int, out_dim: int, layout: Layout):
+    def __init__(self, obs_dim: int, out_dim: int, layout: Layout, output_blocks: tuple[str, ...]):
         self.obs_dim, self.out_dim, self.layout = obs_dim, out_dim, layout
+        self.output_blocks = output_blocks
+        """Names of the output layer's blocks: zero there means output 0 whatever the input."""
 
     @property
     def n_params(self) -> int:
         return self.layout.size
+
 
     def spec(self) -> dict:
         """What it takes to rebuild this policy (saved with policy.npz)."""
@@ -110,7 +113,7 @@ class Linear(Policy):
 
     def __init__(self, obs_dim: int, out_dim: int, bias: bool = False):
         blocks = [("w", (out_dim, obs_dim))] + ([("b", (out_dim,))] if bias else [])
-        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)), tuple(name for name, _ in blocks))
         self.bias = bias
 
     def spec(self) -> dict:
@@ -130,7 +133,8 @@ class MLP(Policy):
             blocks.append((f"w{i}", (n_out, n_in)))
             if bias:
                 blocks.append((f"b{i}", (n_out,)))
-        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        last = len(hidden)
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)), (f"w{last}", f"b{last}")[:1 + bias])
         self.hidden, self.activation, self.bias = list(hidden), activation, bias
         self._act = ACTIVATIONS[activation]
 
@@ -167,7 +171,7 @@ class LSTM(Policy):
         blocks.append(("w_out", (out_dim, n_in)))
         if bias:
             blocks.append(("b_out", (out_dim,)))
-        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)))
+        super().__init__(obs_dim, out_dim, Layout(tuple(blocks)), ("w_out", "b_out")[:1 + bias])
         self.hidden, self.bias = list(hidden), bias
 
     def spec(self) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -24,6 +25,8 @@ class EpisodeBatch:
     """(K, obs_dim) sum of the observations each candidate's policy saw."""
     obs_sq: np.ndarray
     """(K, obs_dim) sum of their squares."""
+    env_s: float = 0.0
+    """Seconds spent inside the env (reset and steps): the simulation's share of the rollout."""
 
     def obs_stats(self, keep: np.ndarray | None = None) -> RunningStats:
         """Pooled observation statistics of the candidates in ``keep`` (default all)."""
@@ -42,18 +45,26 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
     k, n = pool.num_envs, len(seeds)
     if not 0 < n <= k:
         raise ValueError(f"{n} seeds for a pool of {k}")
+    clock = time.perf_counter
+    t0 = clock()
     obs = pool.reset(list(seeds))
+    env_s = clock() - t0
     net.reset()
     trace = _Trace(k, obs.shape[1])
     active = np.arange(k) < n
     while True:
         trace.record(obs, active)
-        obs, reward, done = pool.step(head(net(normalize(obs))), active)
+        actions = head(net(normalize(obs)))
+        t0 = clock()
+        obs, reward, done = pool.step(actions, active)
+        env_s += clock() - t0
         trace.reward(reward)
         active = active & ~done
         if not active.any():
             break
-    return trace.result(reward_shift)
+    result = trace.result(reward_shift)
+    result.env_s = env_s
+    return result
 
 
 class _Trace:

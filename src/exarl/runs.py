@@ -40,8 +40,9 @@ METRICS = [
 ``comm_s``/``idle_s`` are the learner's, ``utilization`` the actors' mean rollout share of the
 iteration's wall time (per rank: timing.csv)."""
 
-TIMING = ["iteration", "rank", "role", "tasks", "rollout_s", "comm_s", "idle_s", "update_s", "utilization"]
-"""Columns of timing.csv: one row per iteration and rank (seconds; utilization = rollout / wall)."""
+TIMING = ["iteration", "rank", "role", "tasks", "rollout_s", "env_s", "comm_s", "idle_s", "update_s", "utilization"]
+"""Columns of timing.csv: one row per iteration and rank (seconds; ``env_s`` the part of the
+rollouts spent inside the env — the simulation; utilization = rollout / wall)."""
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

@@ -61,8 +61,11 @@ class Trainer:
 
     def initial_state(self) -> ARSState:
         a, seed = self.config.agent, self.config.train.seed
-        theta0 = (self.policy.layout.init(noise.generator(seed, noise.INIT)) if a.init == "random"
-                  else np.zeros(self.policy.n_params))
+        if a.init == "zero":
+            theta0 = np.zeros(self.policy.n_params)
+        else:  # random, or random with a zero output layer: the initial policy outputs 0
+            zero = self.policy.output_blocks if a.init == "random-output0" else ()
+            theta0 = self.policy.layout.init(noise.generator(seed, noise.INIT), zero)
         return self.agent.init(theta0, a.step_size, a.noise, self.policy.obs_dim)
 
     def resume_state(self) -> tuple[ARSState, float]:

@@ -44,8 +44,10 @@ class CaseResult:
     """Per observed bus, per level: seconds after clearing from which |V| stays above it (inf: never)."""
     steps: int
     diverged: bool = False
+    trace: dict | None = None
+    """With ``run(..., traces=True)``: ``t`` (n_t,) s and ``v`` (n_t, 4) |V| pu at the observed buses."""
     schedule: list = field(default_factory=list)
-    """For an open-loop schedule: the fraction shed per bus, per control step."""
+    """For an open-loop schedule: the fraction shed at each bus at control steps 0, 1, .. (n_steps, 3)."""
 
     @property
     def case(self) -> str:
@@ -57,8 +59,9 @@ def env_kwargs(kwargs: dict) -> dict:
     return {k: v for k, v in kwargs.items() if k not in ENV_ONLY}
 
 
-def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None) -> list[CaseResult]:
-    """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``."""
+def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None, traces: bool = False) -> list[CaseResult]:
+    """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``;
+    with ``traces`` each result keeps its voltage trace (every integration step)."""
     kwargs = env_kwargs(kwargs or {})
     if controller.history:
         kwargs["history"] = controller.history
@@ -75,8 +78,14 @@ def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None) -
         active &= ~done
     trace = env.sim.trace()
     shed_mw = (1.0 - env.sim.online.T) * env.initial_load_pu * 100.0
-    return [_case_result(controller.name, s, total[i], steps[i], env, trace, i, shed_mw[i])
-            for i, s in enumerate(scenarios)]
+    results = [_case_result(controller.name, s, total[i], steps[i], env, trace, i, shed_mw[i])
+               for i, s in enumerate(scenarios)]
+    if traces:
+        columns = [list(trace["buses"]).index(b) for b in OBSERVED]
+        for i, r in enumerate(results):
+            upto = trace["t"] <= r.steps * env.control_interval + 1e-9
+            r.trace = {"t": trace["t"][upto], "v": np.abs(trace["v"][upto][:, columns, i])}
+    return results
 
 
 def _case_result(name: str, s: Scenario, reward: float, steps: int, env: LoadSheddingEnv, trace: dict, i: int,
@@ -119,7 +128,7 @@ def best_open_loop(scenarios: Sequence[Scenario], kwargs: dict | None = None, ba
             finer = [schedule(t, start, n_steps) for t in refine(f.sum(axis=0))]
             pool += [rf for rf in _run_schedules(s, finer, kwargs, batch) if rf[0].meets_envelope or not passing]
             r, f = max(pool, key=lambda rf: rf[0].reward)
-            out.append(dataclasses.replace(r, controller=name, schedule=f[np.any(f > 0, axis=1)].tolist()))
+            out.append(dataclasses.replace(r, controller=name, schedule=f.tolist()))
     return out
 
 

@@ -75,3 +75,26 @@ def evaluate_cases(policy_path: str, cases: str, overrides: list[str], search: b
         print(evaluation.to_markdown(results, title))
         print(f"exarl: saved {csv_path} and {md_path}", file=sys.stderr)
     return 0
+
+
+def plot_recovery(policy_path: str, fault: str, out: str | None = None) -> Path:
+    """Fig. 3b: ``BUS:SECONDS`` fault, the policy and the baselines' voltages; PNG path."""
+    from exarl.api import LoadedPolicy
+    from exarl.grid.scenario import Scenario
+    from exarl.shedding.figures import voltage_recovery
+
+    bus, sep, seconds = fault.partition(":")
+    try:
+        scenario = Scenario(int(bus), 1.0, float(seconds))
+    except ValueError:
+        raise ConfigError(f"--recovery {fault!r}: expected BUS:SECONDS, e.g. 15:0.1") from None
+    policy = LoadedPolicy(policy_path)
+    if policy.meta["env"]["id"] != GRID_ENV:
+        raise ConfigError(f"--recovery needs a policy trained on {GRID_ENV}")
+    kwargs = evaluation.env_kwargs(policy.meta["env"].get("kwargs", {}))
+    kwargs["hard_limit_s"] = kwargs.get("t_end", 8.0)  # the whole episode: Eq. 1's -M would end it early
+    controllers = [bl.PolicyController(policy)] + baseline_controllers()
+    results = [evaluation.run(c, [scenario], kwargs, traces=True)[0] for c in controllers]
+    directory = Path(policy_path) if Path(policy_path).is_dir() else Path(policy_path).parent
+    out = Path(out) if out else directory / f"recovery_bus{bus}_{float(seconds):g}s.png"
+    return voltage_recovery(results, scenario, out)

@@ -67,7 +67,7 @@ def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
         raise EnvError(f"{path}:1: unknown column(s) {', '.join(sorted(unknown))}; columns are {', '.join(COLUMNS)}")
     out = []
     for line, row in enumerate(rows[1:], start=2):
-        if not any(c.strip() for c in row):
+        if not row:
             continue
         if len(row) != len(header):
             raise EnvError(f"{path}:{line}: {len(row)} values for the {len(header)} columns {', '.join(header)}")

@@ -241,7 +241,7 @@ class DynamicLearner:
             if rep.status == ERROR:
                 where = job.describe(task) if task is not None else rep.task()
                 raise WorkerError(f"rank {rep.rank} failed on {where}: {rep.error}")
-            self.timing.add(rep.rank, rep.rollout_s, rep.comm_s, rep.idle_s, tasks=1)
+            self.timing.add(rep.rank, rep.rollout_s, rep.comm_s, rep.idle_s, tasks=1, env_s=rep.env_s)
             job.received += 1
             if job.kind == TRAIN:
                 work = self.work[job.iteration]

@@ -39,14 +39,14 @@ class LocalSync:
     def evaluate(self, candidates: Candidates) -> Results:
         t0 = time.perf_counter()
         part = self.actor.run(candidates, np.arange(candidates.size))
-        self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1)
+        self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1, env_s=part.env_s)
         return combine([part], candidates.size, self.actor.obs_dim)
 
     def evaluate_policy(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
                         episodes: int) -> np.ndarray:
         t0 = time.perf_counter()
         returns = self.actor.evaluate(theta, normalizer, seed, iteration, episodes)
-        self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1)
+        self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1, env_s=self.actor.last_env_s)
         return returns
 
     def take_timing(self, iteration: int, wall_s: float, update_s: float) -> list[dict]:
@@ -154,9 +154,9 @@ class MpiSync:
             if rep.status == ERROR:
                 raise WorkerError(f"rank {rep.rank} failed on iteration {ctx.iteration} {rep.task()}: {rep.error}")
             if rep.rank != 0:
-                self.timing.add(rep.rank, rep.rollout_s, rep.comm_s, rep.idle_s, tasks=1)
+                self.timing.add(rep.rank, rep.rollout_s, rep.comm_s, rep.idle_s, tasks=1, env_s=rep.env_s)
         comm = (t_wait - t_start) - rollout
-        self.timing.add(0, rollout, comm + (time.perf_counter() - done), done - t_wait, tasks=1)
+        self.timing.add(0, rollout, comm + (time.perf_counter() - done), done - t_wait, tasks=1, env_s=reports[0].env_s)
         return reports
 
     def _wait_results(self, requests: list, parts, kind: int, ctx, deadline: float | None) -> None:

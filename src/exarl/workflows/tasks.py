@@ -10,7 +10,7 @@ candidate order (bit-identical for any split, see :func:`exarl.workflows.combine
 Layouts (P = n_params, d = obs_dim), int fields stored as int64 bit patterns::
 
     context  [kind job seed iteration n_directions episodes seeding - | noise reward_shift | theta(P) mean(d) inv_std(d)]
-    result   [status kind job start stop rank nbytes - | rollout_s comm_s idle_s - | rows (n, 2 + 2d)]
+    result   [status kind job start stop rank nbytes - | rollout_s comm_s idle_s env_s | rows (n, 2 + 2d)]
 """
 
 from __future__ import annotations
@@ -90,6 +90,7 @@ class Report:
     rollout_s: float
     comm_s: float
     idle_s: float
+    env_s: float = 0.0
     partial: Partial | None = None
     error: str = ""
 
@@ -150,7 +151,7 @@ class Codec:
         n = stop - start
         buf = np.empty(self.result_size(n)) if out is None else out[:self.result_size(n)]
         buf[:8].view(np.int64)[:] = OK, kind, job, start, stop, rank, 0, 0
-        buf[8:12] = *times, 0.0
+        buf[8:12] = *times, partial.env_s
         rows = buf[RES_HEAD:].reshape(n, self.row)
         d = self.obs_dim
         rows[:, 0] = partial.returns
@@ -174,15 +175,15 @@ class Codec:
 
     def unpack_result(self, buf: np.ndarray) -> Report:
         status, kind, job, start, stop, rank, nbytes, _ = buf[:8].view(np.int64).tolist()
-        times = buf[8:11].tolist()
-        report = Report(status, kind, job, start, stop, rank, *times)
+        report = Report(status, kind, job, start, stop, rank, *buf[8:12].tolist())
         if status == ERROR:
             report.error = buf[RES_HEAD:].tobytes()[:nbytes].decode("utf-8", "replace")
             return report
         n, d = stop - start, self.obs_dim
         rows = buf[RES_HEAD:RES_HEAD + n * self.row].reshape(n, self.row)
         report.partial = Partial(np.arange(start, stop, dtype=np.int64), rows[:, 0].copy(),
-                                 rows[:, 1].astype(np.int64), rows[:, 2:2 + d].copy(), rows[:, 2 + d:].copy())
+                                 rows[:, 1].astype(np.int64), rows[:, 2:2 + d].copy(), rows[:, 2 + d:].copy(),
+                                 report.env_s)
         return report
 
 
@@ -275,7 +276,7 @@ def execute(actor: Actor, kind: int, ctx: Candidates | EvalSpec, start: int, sto
     if kind == TRAIN:
         return actor.run(ctx, np.arange(start, stop))
     returns = actor.evaluate(ctx.theta, ctx.normalizer, ctx.seed, ctx.iteration, range(start, stop))
-    return Partial.of_returns(np.arange(start, stop), returns, actor.obs_dim)
+    return Partial.of_returns(np.arange(start, stop), returns, actor.obs_dim, actor.last_env_s)
 
 
 class TimingBook:
@@ -290,19 +291,20 @@ class TimingBook:
         self._rows: dict[int, list[float]] = {}
 
     def add(self, rank: int, rollout_s: float = 0.0, comm_s: float = 0.0, idle_s: float = 0.0,
-            tasks: int = 0) -> None:
-        row = self._rows.setdefault(rank, [0.0, 0.0, 0.0, 0.0])
+            tasks: int = 0, env_s: float = 0.0) -> None:
+        row = self._rows.setdefault(rank, [0.0, 0.0, 0.0, 0.0, 0.0])
         row[0] += tasks
         row[1] += rollout_s
         row[2] += comm_s
         row[3] += idle_s
+        row[4] += env_s
 
     def take(self, iteration: int, wall_s: float, update_s: float) -> list[dict]:
         rows = []
         for rank in sorted(self.roles):
-            tasks, rollout, comm, idle = self._rows.get(rank, [0.0, 0.0, 0.0, 0.0])
+            tasks, rollout, comm, idle, env = self._rows.get(rank, [0.0, 0.0, 0.0, 0.0, 0.0])
             rows.append({"iteration": iteration, "rank": rank, "role": self.roles[rank], "tasks": int(tasks),
-                         "rollout_s": rollout, "comm_s": comm, "idle_s": idle,
+                         "rollout_s": rollout, "env_s": env, "comm_s": comm, "idle_s": idle,
                          "update_s": update_s if rank == 0 else 0.0,
                          "utilization": rollout / wall_s if wall_s > 0 else 0.0})
         self._rows = {}

@@ -1,0 +1,113 @@
+"""Baselines and the per-case evaluation table (``exarl evaluate RUN --cases``)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import exarl
+from exarl.grid.scenario import Scenario
+from exarl.normalizer import ObsNormalizer
+from exarl.runs import RunDir
+from exarl.shedding import baselines as bl
+from exarl.shedding import evaluation
+from exarl.shedding.env import LoadSheddingEnv
+from exarl.shedding.scenarios import read_scenarios, scenario_set
+
+SHORT = {"t_end": 3.0}
+FAULTS = [Scenario(4, 1.0, 0.08), Scenario()]
+
+
+def test_no_action_sheds_nothing_and_the_fault_fails_the_envelope():
+    fault, calm = evaluation.run(bl.NoAction(), FAULTS, SHORT)
+    assert fault.shed_mw == {504: 0.0, 507: 0.0, 518: 0.0} and not fault.meets_envelope
+    assert fault.recovery_s[504][0.95] == np.inf and fault.reward < -500
+    assert calm.meets_envelope and calm.reward == 0.0 and calm.steps == 30
+
+
+def test_uvls_stage_trips_once_after_its_delay():
+    relay = bl.UVLSRelay([bl.Stage(pickup=0.9, delay=0.1, block=0.3)], sample_interval=0.02, samples_per_step=5)
+    relay.reset([Scenario()])
+    low = np.tile([0.85, 0.85, 0.85, 0.85, 1, 1, 1], 5)[None]
+    high = np.tile([0.95, 0.95, 0.95, 0.95, 1, 1, 1], 5)[None]
+    np.testing.assert_allclose(relay.act(0.0, high), 0.0)
+    np.testing.assert_allclose(relay.act(0.1, low), [[-0.2, -0.2, -0.2]])  # 30 % due, 20 % per step
+    np.testing.assert_allclose(relay.act(0.2, low), [[-0.1, -0.1, -0.1]])  # the rest, then never again
+    np.testing.assert_allclose(relay.act(0.3, low), 0.0)
+
+
+def test_shed_while_low_waits_for_clearing():
+    rule = bl.ShedWhileLow()
+    rule.reset([Scenario(4, 1.0, 0.05)])
+    obs = np.array([[0.8, 0.96, 0.9, 0.8, 1.0, 1.0, 1.0]])
+    np.testing.assert_allclose(rule.act(1.0, obs), 0.0)
+    np.testing.assert_allclose(rule.act(1.1, obs), [[-0.2, 0.0, -0.2]])
+
+
+def test_open_loop_schedules_respect_the_step_bound():
+    s = bl.schedule([0.5, 0.0, 0.2], start_step=10, n_steps=20)
+    np.testing.assert_allclose(s[10:13, 0], [0.2, 0.2, 0.1])
+    assert s[:10].sum() == 0 and s[:, 1].sum() == 0 and s[10, 2] == pytest.approx(0.2)
+
+
+def test_best_open_loop_is_at_least_as_good_as_no_action_and_its_schedule_replays():
+    best, passing = evaluation.best_open_loop([Scenario(4, 1.0, 0.08)], SHORT)
+    none = evaluation.run(bl.NoAction(), [Scenario(4, 1.0, 0.08)], SHORT)[0]
+    assert best.reward >= none.reward and passing.meets_envelope and passing.reward <= best.reward
+    again = evaluation.run(bl.OpenLoopSchedule(np.array(best.schedule)[None]), [Scenario(4, 1.0, 0.08)], SHORT)[0]
+    assert again.reward == pytest.approx(best.reward, abs=1e-9)
+
+
+def test_scenario_files_and_sets(tmp_path):
+    path = tmp_path / "faults.csv"
+    path.write_text("fault_bus,fault_duration\n15,0.1\n,0\n")
+    assert read_scenarios(path) == (Scenario(15, 1.0, 0.1), Scenario(None, 1.0, 0.0))
+    assert len(scenario_set("unseen")) >= 24 and not set(scenario_set("unseen")) & set(scenario_set("train"))
+    path.write_text("fault_bus,fault_duration\n15,abc\n")
+    with pytest.raises(exarl.errors.EnvError, match="faults.csv:2"):
+        read_scenarios(path)
+
+
+@pytest.fixture(scope="module")
+def fixed_policy(tmp_path_factory):
+    """A linear policy with zero weights and bias -0.1: sheds 10 % at every bus every step."""
+    run = exarl.train({"env": {"id": "exarl/IEEE39LoadShedding-v0", "kwargs": {"t_end": 3.0}},
+                       "policy": {"kind": "linear", "bias": True, "squash": "clip"},
+                       "train": {"iterations": 0}}, out=tmp_path_factory.mktemp("p") / "run")
+    theta = np.zeros_like(run.theta)
+    theta[-3:] = -0.1
+    rd = RunDir.open(run.path)
+    _, norm, meta = exarl.runs.read_policy_file(run.path)
+    rd.save_policy(theta, ObsNormalizer.identity(len(norm.mean)), meta)
+    return run.path
+
+
+def test_evaluate_table_on_a_fixed_policy(fixed_policy, tmp_path):
+    cases = tmp_path / "two.csv"
+    cases.write_text("fault_bus,fault_duration\n4,0.08\n,\n")
+    out = subprocess.run([sys.executable, "-m", "exarl.cli", "evaluate", str(fixed_policy), "--cases", str(cases),
+                          "--json", "--no-search"], capture_output=True, text=True, check=True)
+    table = json.loads(out.stdout)
+    rows = {(r["controller"], r["fault_bus"]): r for r in table["cases"]}
+    assert {c for c, _ in rows} == {"policy", "no action", "UVLS relay (WSCC-style)", "UVLS relay (fast)",
+                                   "shed while V < 0.95"}
+    calm = rows[("policy", None)]
+    # 10 % a step from t = 0: the load is gone after 10 steps, all before the "fault" at 1 s
+    load_mw = LoadSheddingEnv(t_end=3.0).initial_load_pu * 100
+    for bus, mw in zip((504, 507, 518), load_mw):
+        assert calm[f"shed_mw_{bus}"] == pytest.approx(mw)
+    # 10 steps x 3 buses pre-fault (-100 each), the load itself, then 20 steps x 3 invalid sheds (-3 each)
+    assert calm["reward"] == pytest.approx(-10 * 3 * 100 - 150 * load_mw.sum() / 100 - 20 * 3 * 3)
+    assert rows[("no action", 4)]["reward"] == pytest.approx(
+        evaluation.run(bl.NoAction(), [Scenario(4, 1.0, 0.08)], SHORT)[0].reward)
+    assert (fixed_policy / "cases_two.csv").is_file() and (fixed_policy / "cases_two.md").is_file()
+    assert table["summary"]["policy"]["cases"] == 2
+
+
+def test_evaluate_cases_needs_the_grid_env(tmp_path):
+    run = exarl.train({"env": {"id": "CartPole-v1"}, "train": {"iterations": 0}}, out=tmp_path / "cp")
+    out = subprocess.run([sys.executable, "-m", "exarl.cli", "evaluate", str(run.path), "--cases", "train"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "needs a policy trained on exarl/IEEE39LoadShedding-v0" in out.stderr
