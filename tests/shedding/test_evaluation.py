@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import exarl
+import exarl.config
 from exarl.grid.scenario import Scenario
 from exarl.normalizer import ObsNormalizer
 from exarl.runs import RunDir
@@ -111,3 +112,13 @@ def test_evaluate_cases_needs_the_grid_env(tmp_path):
     out = subprocess.run([sys.executable, "-m", "exarl.cli", "evaluate", str(run.path), "--cases", "train"],
                          capture_output=True, text=True)
     assert out.returncode == 2 and "needs a policy trained on exarl/IEEE39LoadShedding-v0" in out.stderr
+
+
+def test_a_short_run_of_the_quick_config_beats_the_untrained_policy(tmp_path):
+    config = exarl.config.load_config("configs/ieee39_quick.toml", ["train.iterations=25", "train.eval_every=25"])
+    run = exarl.train(config, out=tmp_path / "quick")
+    untrained = sum(r.reward for r in evaluation.run(bl.NoAction(), scenario_set("train"), {"hard_limit_s": 1.5}))
+    trained = evaluation.run(bl.PolicyController(exarl.load_policy(run.path)), scenario_set("train"),
+                             {"hard_limit_s": 1.5})
+    assert run.final_eval == pytest.approx(sum(r.reward for r in trained) / 7)
+    assert sum(r.reward for r in trained) > untrained + 200  # measured: -4587 against -5020

@@ -124,6 +124,9 @@ class LoadSheddingEnv:
         Seconds between actions, between observation samples, and the integration step.
     c1, c2, c3, prefault_penalty, unstable_penalty : float
         Eq. 1's weights (see :class:`Reward`).
+    hard_limit_v : float
+        Eq. 1's -M voltage: every observed bus must be at or above it from ``hard_limit_s``
+        after clearing (paper: 0.95 pu; a higher value trains a margin).
     min_shed : float
         Sheds at or below this fraction are ignored, as in HADREC (1 %).
     record : bool
@@ -137,12 +140,12 @@ class LoadSheddingEnv:
                  fault_start: float = 1.0, t_end: float = 8.0, hard_limit_s: float = 4.0, history: int = 1,
                  control_interval: float = 0.1, sample_interval: float = 0.02, dt: float = 0.005,
                  c1: float = 260.0, c2: float = 150.0, c3: float = 3.0, prefault_penalty: float = 100.0,
-                 unstable_penalty: float = 1000.0, min_shed: float = 0.01, max_episode_steps: int | None = None,
-                 record: bool = False):
+                 unstable_penalty: float = 1000.0, hard_limit_v: float = 0.95, min_shed: float = 0.01,
+                 max_episode_steps: int | None = None, record: bool = False):
         _check_numbers(num_envs=num_envs, history=history, fault_start=fault_start, t_end=t_end,
                        hard_limit_s=hard_limit_s, control_interval=control_interval, sample_interval=sample_interval,
                        dt=dt, c1=c1, c2=c2, c3=c3, prefault_penalty=prefault_penalty,
-                       unstable_penalty=unstable_penalty, min_shed=min_shed)
+                       unstable_penalty=unstable_penalty, hard_limit_v=hard_limit_v, min_shed=min_shed)
         _check_grid(t_end=t_end, control_interval=control_interval, sample_interval=sample_interval, dt=dt)
         if not isinstance(history, int) or history < 1 or not isinstance(num_envs, int) or num_envs < 1:
             raise EnvError(f"IEEE39LoadShedding: num_envs = {num_envs} and history = {history} must be integers >= 1")
@@ -174,7 +177,7 @@ class LoadSheddingEnv:
         self.fault_start, self.t_end = fault_start, t_end
         self.control_interval, self.sample_interval, self.history = control_interval, sample_interval, history
         self.min_shed = min_shed
-        self.reward = Reward(c1, c2, c3, prefault_penalty, unstable_penalty, hard_limit_s)
+        self.reward = Reward(c1, c2, c3, prefault_penalty, unstable_penalty, hard_limit_s, hard_limit_v)
         self.max_steps = int(round(t_end / control_interval))
         if max_episode_steps:
             self.max_steps = min(self.max_steps, int(max_episode_steps))
