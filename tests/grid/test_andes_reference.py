@@ -190,13 +190,16 @@ def test_speed_effects_switch(name):
     for k in (1.0, 0.0):
         p = build_params(name, m.PARAMS, [{**rec, "speed_effects": k}], ["dev"])
         x, efd, pm = m.init(p, v0, s0)
-        e_still = m.source(p, x)
+        efd = np.nan if efd is None else efd[0, 0]
+        c, x, pm = m.pack(p)[0], np.ascontiguousarray(x[:, 0, 0]), pm[0, 0]
+        e_still = m.source(c, x)[0]
         x[1] = w
         dx = np.zeros_like(x)
-        te = m.derivatives(p, x, v0, efd, pm, dx)
+        e, rot = m.source(c, x)
+        te = m.derivatives(c, x, rot, complex(v0[0, 0]), efd, pm, dx)
         speed = 1.0 + k * w
         if name == "GENROU":
-            np.testing.assert_allclose(m.source(p, x), speed * e_still, rtol=1e-13)
-        np.testing.assert_allclose(dx[1], ((pm - p["D"] * w) / speed - te) / (2 * p["H"]), rtol=1e-12)
+            np.testing.assert_allclose(e, speed * e_still, rtol=1e-13)
+        np.testing.assert_allclose(dx[1], ((pm - p["D"][0, 0] * w) / speed - te) / (2 * p["H"][0, 0]), rtol=1e-12)
         out[k] = dx[1]
-    assert out[1.0][0, 0] != out[0.0][0, 0]
+    assert out[1.0] != out[0.0]

@@ -1,5 +1,7 @@
 """Per-model tests: declarations (parametrised over the registries), equilibrium at
-initialisation, and hand-computed responses of single blocks."""
+initialisation, and hand-computed responses of single blocks. The equations are the
+compiled per-device functions the simulator's kernel runs (:mod:`exarl.grid.kernel`);
+the helpers below apply them device by device."""
 
 from __future__ import annotations
 
@@ -7,9 +9,10 @@ import numpy as np
 import pytest
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models import EXCITERS, FAMILIES, GENERATORS, GOVERNORS, LOADS, acmtblu1
+import exarl.grid.models as models
+from exarl.grid.models import EXCITERS, FAMILIES, GENERATORS, GOVERNORS, acmtblu1, kind
 from exarl.grid.models.base import build_params, quadratic_saturation, saturation
-from exarl.grid.network import small_solve
+from exarl.grid.network import solve_unit_plus_diag
 from exarl.grid.psse import DYR_FIELDS
 
 ALL = [(fam, name, m) for fam, reg in FAMILIES.items() for name, m in reg.items()]
@@ -36,6 +39,33 @@ def params(name, n=1, **over):
     return build_params(name, m.PARAMS, [rec] * n, [f"dev{i}" for i in range(n)])
 
 
+def rows(x, i):
+    """Device ``i``'s states (ns,) from an ``init`` result (ns, n, 1)."""
+    return np.ascontiguousarray(x[:, i, 0])
+
+
+def generator(m, p, x, v, efd, pm):
+    """``(dx (ns, n), E (n,))``: derivatives and source of every device."""
+    c = m.pack(p)
+    dx, e = np.zeros(x.shape[:2]), np.zeros(x.shape[1], complex)
+    for i in range(x.shape[1]):
+        e[i], rot = m.source(c[i], rows(x, i))
+        m.derivatives(c[i], rows(x, i), rot, complex(v[i, 0]), np.nan if efd is None else float(efd[i, 0]),
+                      float(pm[i, 0]), dx[:, i])
+    return dx, e
+
+
+def control(m, p, x, u):
+    """``(dx (ns, n), output (n,))`` of exciters (``u`` = |V|, output Efd) or governors
+    (``u`` = speed deviation, output Pm)."""
+    c = m.pack(p)
+    dx, out = np.zeros(x.shape[:2]), np.zeros(x.shape[1])
+    for i in range(x.shape[1]):
+        m.derivatives(c[i], rows(x, i), float(u[i, 0]), dx[:, i])
+        out[i] = m.efd(c[i], rows(x, i)) if m.FAMILY == "exciter" else m.pm(c[i], rows(x, i), float(u[i, 0]))
+    return dx, out
+
+
 @pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])
 def test_declarations(fam, name, m):
     assert m.NAME == name and m.FAMILY == fam
@@ -58,10 +88,10 @@ def test_build_params_reports_all_problems():
 
 
 def test_quadratic_saturation_points():
-    a, b = quadratic_saturation(np.array([0.08]), np.array([0.33]), 2.8, 3.7)
-    assert saturation(np.array([2.8]), a, b)[0] == pytest.approx(0.08)
-    assert saturation(np.array([3.7]), a, b)[0] == pytest.approx(0.33)
-    assert saturation(np.array([0.5]), a, b)[0] == 0.0
+    a, b = (float(v[0]) for v in quadratic_saturation(np.array([0.08]), np.array([0.33]), 2.8, 3.7))
+    assert saturation(2.8, a, b) == pytest.approx(0.08)
+    assert saturation(3.7, a, b) == pytest.approx(0.33)
+    assert saturation(0.5, a, b) == 0.0
 
 
 # --- generators -----------------------------------------------------------------------
@@ -75,10 +105,9 @@ def test_generator_equilibrium_and_power(name):
     m = GENERATORS[name]
     p = params(name, n=2)
     x, efd, pm = m.init(p, V0, S0)
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, V0, efd, pm, dx)
+    dx, e = generator(m, p, x, V0, efd, pm)
     assert np.abs(dx).max() < 1e-12
-    i = (m.source(p, x) - V0) * m.admittance(p)
+    i = (e[:, None] - V0) * m.admittance(p)
     np.testing.assert_allclose(V0 * np.conj(i), S0, atol=1e-12)   # Norton source delivers S0
 
 
@@ -88,9 +117,8 @@ def test_generator_swing_step(name):
     m = GENERATORS[name]
     p = params(name, n=2)
     x, efd, pm = m.init(p, V0, S0)
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, V0, efd, pm + 0.1, dx)
-    np.testing.assert_allclose(dx[1], 0.1 / (2 * p["H"]), rtol=1e-12)
+    dx, _ = generator(m, p, x, V0, efd, pm + 0.1)
+    np.testing.assert_allclose(dx[1], 0.1 / (2 * p["H"][:, 0]), rtol=1e-12)
     assert np.abs(dx[2:]).max() < 1e-12 if len(m.STATES) > 2 else True
 
 
@@ -99,8 +127,7 @@ def test_gensal_field_step():
     m = GENERATORS["GENSAL"]
     p = params("GENSAL", n=2)
     x, efd, pm = m.init(p, V0, S0)
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, V0, efd + 0.1, pm, dx)
+    dx, _ = generator(m, p, x, V0, efd + 0.1, pm)
     np.testing.assert_allclose(dx[2], 0.1 / 7.0, rtol=1e-12)
 
 
@@ -113,13 +140,12 @@ def test_exciter_equilibrium_and_voltage_step(name):
     efd0 = np.array([[1.8], [2.2]])
     vt0 = np.array([[1.0], [1.02]])
     x = m.init(p, efd0, vt0)
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, vt0, dx)
+    dx, efd = control(m, p, x, vt0)
     assert np.abs(dx).max() < 1e-12
-    np.testing.assert_allclose(m.efd(p, x), efd0)
+    np.testing.assert_allclose(efd, efd0[:, 0])
     # terminal voltage drops by 0.01 pu: regulator rate KA * 0.01 / TA (TR = TB = 0)
-    m.derivatives(p, x, vt0 - 0.01, dx)
-    np.testing.assert_allclose(dx[2], p["KA"] * 0.01 / p["TA"], rtol=1e-12)
+    dx, _ = control(m, p, x, vt0 - 0.01)
+    np.testing.assert_allclose(dx[2], (p["KA"] * 0.01 / p["TA"])[:, 0], rtol=1e-12)
     assert np.abs(dx[3]).max() < 1e-12
 
 
@@ -128,9 +154,8 @@ def test_exdc1_regulator_limit_holds():
     p = params("EXDC1")
     x = m.init(p, np.array([[1.8]]), np.array([[1.0]]))
     x[2] = p["VRMAX"]
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, np.array([[0.5]]), dx)    # wants to rise further: held
-    assert dx[2, 0, 0] == 0.0
+    dx, _ = control(m, p, x, np.array([[0.5]]))    # wants to rise further: held
+    assert dx[2, 0] == 0.0
 
 
 @pytest.mark.parametrize("name", sorted(GOVERNORS))
@@ -139,33 +164,25 @@ def test_governor_equilibrium(name):
     p = params(name, n=2)
     pm0 = np.array([[0.7], [0.85]])
     x = m.init(p, pm0)
-    dx = np.zeros_like(x)
-    w0 = np.zeros((2, 1))
-    m.derivatives(p, x, w0, dx)
+    dx, pm = control(m, p, x, np.zeros((2, 1)))
     assert np.abs(dx).max() < 1e-12
-    np.testing.assert_allclose(m.pm(p, x, w0), pm0, rtol=1e-12)
+    np.testing.assert_allclose(pm, pm0[:, 0], rtol=1e-12)
 
 
 def test_governor_speed_steps_by_hand():
     w = np.array([[0.001]])
     # WSIEG1: d gv/dt = -K w / T3
     m, p = GOVERNORS["WSIEG1"], params("WSIEG1")
-    x = m.init(p, np.array([[0.8]]))
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, w, dx)
-    assert dx[1, 0, 0] == pytest.approx(-25.0 * 0.001 / 0.1)
+    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    assert dx[1, 0] == pytest.approx(-25.0 * 0.001 / 0.1)
     # TGOV1: d x1/dt = -(w / R) / T1
     m, p = GOVERNORS["TGOV1"], params("TGOV1")
-    x = m.init(p, np.array([[0.8]]))
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, w, dx)
-    assert dx[0, 0, 0] == pytest.approx(-(0.001 / 0.05) / 0.49)
+    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    assert dx[0, 0] == pytest.approx(-(0.001 / 0.05) / 0.49)
     # GAST: d x1/dt = -(w / R) / T1 (below the temperature limit)
     m, p = GOVERNORS["GAST"], params("GAST")
-    x = m.init(p, np.array([[0.8]]))
-    dx = np.zeros_like(x)
-    m.derivatives(p, x, w, dx)
-    assert dx[0, 0, 0] == pytest.approx(-(0.001 / 0.05) / 0.4)
+    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    assert dx[0, 0] == pytest.approx(-(0.001 / 0.05) / 0.4)
 
 
 def test_wsieg1_rejects_deadbands():
@@ -177,29 +194,42 @@ def test_wsieg1_rejects_deadbands():
 
 # --- A/C motor ------------------------------------------------------------------------------
 
-def motor(v0=0.98, n=1):
-    p = params("ACMTBLU1", n=n)
-    x, d = acmtblu1.init(p, np.full((n, 1), 2.15 + 0j), np.full((n, 1), v0), 100.0, ["m"] * n)
-    return p, x, d
+def motor(v0=0.98):
+    """Coefficients (n_c,), states (4,) and discrete variables of one motor at ``v0``."""
+    p = params("ACMTBLU1")
+    x, d = acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), v0), 100.0, ["m"])
+    return acmtblu1.pack(p)[0], rows(x, 0), d[0].copy()
+
+
+def motor_admittance(c, d, v, fm=1.0):
+    return acmtblu1.admittance(c, acmtblu1.weights(c, d, 1.0), v, fm, acmtblu1.voltage_terms(c, v))
+
+
+def step_discrete(c, x, d, v, n=1):
+    for _ in range(n):
+        acmtblu1.update_discrete(c, x, d, v, 0.005)
+
+
+D = acmtblu1.DISC
 
 
 def test_motor_initial_consumption_and_base():
-    p, x, d = motor()
+    p = params("ACMTBLU1")
+    acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), 0.98), 100.0, ["m"])
     assert p["MVA"][0, 0] == pytest.approx(215.0)          # CompLF 0 -> 1: MVA = MW
-    y = acmtblu1.admittance(p, d, np.array([[0.98]]), x[1], np.ones((1, 1)))
-    s = np.conj(y) * 0.98 ** 2 * 100.0
-    assert s.real[0, 0] == pytest.approx(215.0)
-    assert s.imag[0, 0] == pytest.approx(215.0 * np.tan(np.arccos(0.98)))
-    dx = np.zeros_like(x)
-    acmtblu1.derivatives(p, x, d, np.array([[0.98]]), np.ones((1, 1)), dx)
+    c, x, d = motor()
+    s = np.conj(motor_admittance(c, d, 0.98)) * 0.98 ** 2 * 100.0
+    assert s.real == pytest.approx(215.0)
+    assert s.imag == pytest.approx(215.0 * np.tan(np.arccos(0.98)))
+    dx = np.zeros(4)
+    acmtblu1.derivatives(c, x, d, 0.98, 1.0, dx, acmtblu1.voltage_terms(c, 0.98))
     assert np.abs(dx).max() < 1e-12
 
 
 def test_motor_running_curve_below_vbrk():
-    p, x, d = motor()
+    c, x, d = motor()
     v = 0.7
-    y = acmtblu1.running_admittance(p, np.array([[v]]), np.ones((1, 1)))
-    pq = np.conj(y[0, 0]) * v * v
+    pq = np.conj(acmtblu1.running_admittance(c, acmtblu1.voltage_terms(c, v), 1.0)) * v * v
     p0 = 1.0 - 0.0
     q0 = np.tan(np.arccos(0.98)) - 6.0 * (0.98 - 0.86) ** 2
     assert pq.real == pytest.approx(p0 + 12.0 * (0.86 - v) ** 3.2)
@@ -207,62 +237,84 @@ def test_motor_running_curve_below_vbrk():
 
 
 def test_motor_stalls_after_tstall_and_draws_stall_impedance():
-    p, x, d = motor()
-    v = np.array([[0.45]])
+    c, x, d = motor()
     steps = 0
-    while d["runA"][0, 0] > 0.5:
-        acmtblu1.update_discrete(p, x, d, v, 0.005)
+    while d[D.runA] > 0.5:
+        step_discrete(c, x, d, 0.45)
         steps += 1
     assert steps == 7                     # timer 0.035 > Tstall = 0.033
-    assert d["runB"][0, 0] == 0.0
-    y = acmtblu1.admittance(p, d, v, x[1], np.ones((1, 1)))
-    np.testing.assert_allclose(y, 2.15 / (0.124 + 0.114j))
+    assert d[D.runB] == 0.0
+    assert motor_admittance(c, d, 0.45, x[1]) == pytest.approx(2.15 / (0.124 + 0.114j))
 
 
 def test_motor_restart_only_part_b_and_thermal_trip():
-    p, x, d = motor()
-    d["runA"][...] = 0.0
-    d["runB"][...] = 0.0
-    v = np.array([[0.97]])
-    for _ in range(81):                    # 0.405 s > Trestart = 0.4
-        acmtblu1.update_discrete(p, x, d, v, 0.005)
-    assert d["runB"][0, 0] == 1.0 and d["runA"][0, 0] == 0.0
+    c, x, d = motor()
+    d[D.runA] = d[D.runB] = 0.0
+    step_discrete(c, x, d, 0.97, n=81)    # 0.405 s > Trestart = 0.4
+    assert d[D.runB] == 1.0 and d[D.runA] == 0.0
     # thermal: theta half-way between Th1t and Th2t trips half of part A
     x[2] = 0.5 * (1.0 + 2.9)
-    acmtblu1.update_discrete(p, x, d, v, 0.005)
-    assert d["fthA"][0, 0] == pytest.approx(0.5)
+    step_discrete(c, x, d, 0.97)
+    assert d[D.fthA] == pytest.approx(0.5)
     x[2] = 1.5                              # cooling does not reconnect
-    acmtblu1.update_discrete(p, x, d, v, 0.005)
-    assert d["fthA"][0, 0] == pytest.approx(0.5)
+    step_discrete(c, x, d, 0.97)
+    assert d[D.fthA] == pytest.approx(0.5)
 
 
 def test_motor_thermal_input_is_bounded_at_zero_voltage():
     """Stalled or running, the unit current tends to 0 with V (no GridPACK blow-up)."""
-    p, x, d = motor()
-    dx = np.zeros_like(x)
-    acmtblu1.derivatives(p, x, d, np.array([[1e-11]]), np.ones((1, 1)), dx)
-    assert dx[2, 0, 0] == pytest.approx(-x[2, 0, 0] / 15.0)
+    c, x, d = motor()
+    dx = np.zeros(4)
+    acmtblu1.derivatives(c, x, d, 1e-11, 1.0, dx, acmtblu1.voltage_terms(c, 1e-11))
+    assert dx[2] == pytest.approx(-x[2] / 15.0)
 
 
 def test_motor_contactor_linear_drop_and_reconnect():
-    p, x, d = motor()
-    x[0] = 0.45                              # between Vc2off = 0.4 and Vc1off = 0.5
-    acmtblu1.update_discrete(p, x, d, np.array([[0.45]]), 0.005)
-    assert d["kcon"][0, 0] == pytest.approx(0.5)
-    x[0] = 0.48                              # rising inside the off band: no reconnection
-    acmtblu1.update_discrete(p, x, d, np.array([[0.48]]), 0.005)
-    assert d["kcon"][0, 0] == pytest.approx(0.5)
-    x[0] = 0.6                               # 0.55..0.65: half of what dropped reconnects
-    acmtblu1.update_discrete(p, x, d, np.array([[0.6]]), 0.005)
-    assert d["kcon"][0, 0] == pytest.approx(0.75)
-    x[0] = 0.7
-    acmtblu1.update_discrete(p, x, d, np.array([[0.7]]), 0.005)
-    assert d["kcon"][0, 0] == 1.0
+    c, x, d = motor()
+    for vm, kcon in ((0.45, 0.5),           # between Vc2off = 0.4 and Vc1off = 0.5
+                     (0.48, 0.5),           # rising inside the off band: no reconnection
+                     (0.6, 0.75),           # 0.55..0.65: half of what dropped reconnects
+                     (0.7, 1.0)):
+        x[0] = vm
+        step_discrete(c, x, d, vm)
+        assert d[D.kcon] == pytest.approx(kcon)
 
 
-def test_small_solve_matches_lapack():
+def test_solve_unit_plus_diag_matches_lapack():
     rng = np.random.default_rng(1)
-    a = np.eye(3)[:, :, None] + 0.3 * (rng.normal(size=(3, 3, 5)) + 1j * rng.normal(size=(3, 3, 5)))
-    b = rng.normal(size=(3, 5)) + 1j * rng.normal(size=(3, 5))
-    ref = np.linalg.solve(a.transpose(2, 0, 1), b.T[:, :, None])[:, :, 0].T
-    np.testing.assert_allclose(small_solve(a.copy(), b), ref, rtol=1e-10, atol=1e-12)
+    z = 0.3 * (rng.normal(size=(3, 3)) + 1j * rng.normal(size=(3, 3)))
+    y = rng.normal(size=3) + 1j * rng.normal(size=3)
+    b = rng.normal(size=3) + 1j * rng.normal(size=3)
+    x = np.zeros(3, complex)
+    solve_unit_plus_diag(z, y, b, np.zeros((3, 4), complex), x)
+    np.testing.assert_allclose(x, np.linalg.solve(np.eye(3) + z * y, b), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])
+def test_dispatch_reaches_the_model(fam, name, m):
+    """The family dispatch functions call ``name``'s equations for its :func:`kind`."""
+    k = kind(fam, name)
+    rng = np.random.default_rng(3)
+    c = rng.uniform(0.5, 2.0, len(m.COEFS))
+    x = rng.uniform(0.5, 1.5, len(m.STATES))
+    dx, dx_ref = np.zeros_like(x), np.zeros_like(x)
+    if fam == "generator":
+        e, rot = m.source(c, x)
+        assert models.generator_source(k, c, x) == (e, rot)
+        models.generator_derivatives(k, c, x, rot, 1.0 + 0.1j, 1.5, 0.8, dx)
+        m.derivatives(c, x, rot, 1.0 + 0.1j, 1.5, 0.8, dx_ref)
+    elif fam == "exciter":
+        assert models.exciter_efd(k, c, x) == m.efd(c, x)
+        models.exciter_derivatives(k, c, x, 0.97, dx)
+        m.derivatives(c, x, 0.97, dx_ref)
+    elif fam == "governor":
+        assert models.governor_pm(k, c, x, 0.01) == m.pm(c, x, 0.01)
+        models.governor_derivatives(k, c, x, 0.01, dx)
+        m.derivatives(c, x, 0.01, dx_ref)
+    else:
+        d = np.ones(len(m.DISCRETE))
+        vt = m.voltage_terms(c, 0.9)
+        assert models.load_voltage_terms(k, c, 0.9) == vt
+        models.load_derivatives(k, c, x, d, 0.9, 1.0, dx, vt)
+        m.derivatives(c, x, d, 0.9, 1.0, dx_ref, vt)
+    np.testing.assert_array_equal(dx, dx_ref)

@@ -68,8 +68,7 @@ def test_diverged_scenario_is_flagged_and_frozen(gridpack):
     sim.reset([Scenario(4, 1.0, 0.08)] * 3)
     sim.advance(0.25)
     sim.x[0, 1] = np.nan                  # scenario 1 blows up
-    gensal = next(b for b in sim._blocks_gen if b.model.NAME == "GENSAL")
-    gensal.view(sim.x)[2, :, 2] += 50.0   # scenario 2: absurd field flux -> |V| > 5 pu
+    sim.x[sim.state_rows("GENSAL", "eqp"), 2] += 50.0   # scenario 2: absurd field flux -> |V| > 5 pu
     obs = sim.advance(0.25)
     assert obs["diverged"].tolist() == [False, True, True]
     assert sim.diverged_at[1] == pytest.approx(0.255)

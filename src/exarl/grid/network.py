@@ -22,7 +22,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["PortNetwork", "BOLTED_FAULT", "small_solve", "solve_unit_plus_diag"]
+from exarl.grid.models.base import jit
+
+__all__ = ["PortNetwork", "BOLTED_FAULT", "solve_unit_plus_diag"]
 
 #: Shunt admittance of a bolted three-phase fault (pu), as in GridPACK.
 BOLTED_FAULT = -1e9j
@@ -73,54 +75,28 @@ class PortNetwork:
         return self._zcols @ current
 
 
-def small_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve ``a[:, :, s] x[:, s] = b[:, s]`` for every scenario ``s`` at once.
+@jit
+def solve_unit_plus_diag(z, y, b, aug, x):
+    """Solve ``(I + z diag(y)) x = b`` for one scenario; ``z`` (n, n), ``y``, ``b`` and the
+    solution ``x`` (n,) complex, ``aug`` (n, n + 1) complex scratch.
 
-    ``a`` (n, n, B), ``b`` (n, B); Gaussian elimination without pivoting, vectorised over
-    the scenarios (for the few nonlinear buses, n <= ~5, this beats a batched LAPACK
-    call). The matrices here are ``I + Z_nn diag(Y)``: identity plus a small coupling,
-    diagonally dominant, so pivoting is not needed. ``a`` is not modified.
-
-    >>> a = np.array([[2.0, 1.0], [1.0, 3.0]])[:, :, None] * np.ones(2)
-    >>> small_solve(a.astype(complex), np.array([[3.0, 3.0], [5.0, 5.0]], complex)).real.round(12)
-    array([[0.8, 0.8],
-           [1.4, 1.4]])
+    This is the nonlinear-bus system of the network solution (``z = Z_nn``, ``y`` the bus
+    admittances). Gaussian elimination without pivoting: for the few nonlinear buses
+    (n <= ~5) the matrix is the identity plus a small coupling, diagonally dominant.
     """
-    n = a.shape[0]
-    aug = np.empty((n, n + 1) + a.shape[2:], np.result_type(a, b))
-    aug[:, :n] = a
-    aug[:, n] = b
-    return _eliminate(aug)
-
-
-def _eliminate(aug: np.ndarray) -> np.ndarray:
-    """Solution of the augmented systems ``aug = [a | b]`` (n, n + 1, B), overwritten."""
-    n = aug.shape[0]
+    n = y.shape[0]
+    for i in range(n):
+        for j in range(n):
+            aug[i, j] = z[i, j] * y[j]
+        aug[i, i] += 1.0
+        aug[i, n] = b[i]
     for k in range(n - 1):                  # forward elimination, right-hand side included
-        f = aug[k + 1:, k] / aug[k, k]
-        aug[k + 1:, k + 1:] -= f[:, None] * aug[k, k + 1:][None]
-    x = aug[:, n]
+        for i in range(k + 1, n):
+            f = aug[i, k] / aug[k, k]
+            for j in range(k + 1, n + 1):
+                aug[i, j] -= f * aug[k, j]
     for k in range(n - 1, -1, -1):          # back substitution
-        xk = x[k]
-        for j in range(k + 1, n):           # explicit: n is small, a reduction call costs more
+        xk = aug[k, n]
+        for j in range(k + 1, n):
             xk -= aug[k, j] * x[j]
-        xk /= aug[k, k]
-    return x
-
-
-def solve_unit_plus_diag(z: np.ndarray, y: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve ``(I + z[:, :, s] diag(y[:, s])) x[:, s] = b[:, s]`` for every scenario ``s``.
-
-    ``z`` (n, n, B), ``y`` (n, B), ``b`` (n, B) complex; returns ``x`` (n, B). This is the
-    nonlinear-bus system of the network solution (``z = Z_nn``, ``y`` the bus admittances).
-
-    >>> z = np.full((2, 2, 1), 0.5 + 0j); y = np.array([[1.0], [2.0]], complex)
-    >>> solve_unit_plus_diag(z, y, np.array([[1.0], [1.0]], complex)).real.round(12).ravel()
-    array([0.4, 0.4])
-    """
-    n = z.shape[0]
-    aug = np.empty((n, n + 1) + y.shape[1:], complex)
-    np.multiply(z, y[None, :, :], out=aug[:, :n])
-    aug.reshape(n * (n + 1), -1)[:: n + 2] += 1.0  # the diagonal: I + Z diag(y)
-    aug[:, n] = b
-    return _eliminate(aug)
+        x[k] = xk / aug[k, k]

@@ -1,19 +1,18 @@
 """Batched phasor-domain transient simulator (positive sequence, fixed step).
 
-``B`` scenarios advance together. The state is one array ``x[n_vars, B]``; every model
-type owns a contiguous block of rows, viewed as ``(n_states, n_devices, B)``. Each step
-is a modified-Euler (Heun) predictor-corrector with the network solved at both stages,
-as in GridPACK's ``dsf`` (PSS/E-style "alternating" solution)::
+``B`` scenarios advance together. Each step is a modified-Euler (Heun) predictor-corrector
+with the network solved at both stages, as in GridPACK's ``dsf`` (PSS/E-style
+"alternating" solution)::
 
     V0 = net(x);   f0 = f(x, V0);   xp = x + dt f0
     V1 = net(xp);  f1 = f(xp, V1);  x  = x + dt/2 (f0 + f1)
     motor relays and timers updated with |V1|;  V1 is the reported voltage at t + dt
 
-Cost: at the batch sizes of interest every numpy call is cheap and there are many, so
-the step is organised to make few of them: generator sources go to the port voltages in
-one product (``Z_g = Z C_g diag(y_gen)`` per topology), parameters are expanded to
-(n, B) once per reset (:meth:`_Block.broadcast`), motor factors that depend only on the
-discrete state are formed once per step, and a motor's voltage terms once per voltage.
+This class sets a case up (power flow, model parameters, initial states, port-reduced
+network per topology) and keeps the batch's state; the stepping is the compiled
+:mod:`exarl.grid.kernel`, one call per :meth:`advance` for the whole batch and segment.
+The state of device ``j`` of a model type occupies ``len(STATES)`` consecutive rows of
+``x`` (n_x, B) (:meth:`state_rows`).
 
 Events act between steps: a bolted fault at ``fault_start`` switches the topology for
 the steps that start in ``[fault_start, fault_start + duration)``; ``shed`` scales the
@@ -31,72 +30,74 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
 
+from exarl.grid import kernel
 from exarl.grid.case import Case
 from exarl.grid.errors import CaseError
-from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, LOADS
+from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, LOADS, kind
 from exarl.grid.models.base import build_params
-from exarl.grid.network import BOLTED_FAULT, PortNetwork, solve_unit_plus_diag
+from exarl.grid.network import BOLTED_FAULT, PortNetwork
 from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.psse import MODEL_KIND
 from exarl.grid.scenario import Scenario
 
 __all__ = ["Simulator", "Scenario"]
 
-OMEGA_B = 2.0 * np.pi * 60.0
-_TWO_PI = 2.0 * np.pi
+#: motor observations (discrete variables) reported by :meth:`Simulator.observation`
+MOTOR_OBSERVED = ("runA", "runB", "fthA", "fthB", "kcon")
 
 
 @dataclass
 class _Block:
-    """One model type's devices and its rows of the state vector.
-
-    ``pb`` (set by :meth:`Simulator.reset`) is :attr:`p` expanded to the batch
-    (:meth:`broadcast`); the step passes it to the model functions.
-    """
+    """One model type's devices: parameters ``p`` (each (n, 1)), owning generator or load
+    ``dev`` (n,), and the first row ``off`` of its states (device j: ``off + j ns``)."""
 
     model: object
+    family: str
     p: dict
     where: list
-    dev: np.ndarray      # index of the owning generator (exciter/governor/generator) or motor
+    dev: np.ndarray
     off: int
-    ns: int
-    n: int
 
-    def view(self, x: np.ndarray) -> np.ndarray:
-        """The block's rows of ``x`` (n_vars, B) as a (n_states, n, B) view (memoised)."""
-        cache = self.__dict__.setdefault("_views", {})
-        v = cache.get(id(x))
-        if v is None or v.base is not x and v.base is not x.base:
-            v = x[self.off:self.off + self.ns * self.n].reshape(self.ns, self.n, x.shape[1])
-            cache[id(x)] = v
-        return v
+    @property
+    def n(self) -> int:
+        return len(self.dev)
 
-    @cached_property
-    def sel(self):
-        """``dev`` as a slice when it is a contiguous range (indexing gives a view), else ``dev``."""
-        return _as_slice(self.dev)
+    @property
+    def ns(self) -> int:
+        return len(self.model.STATES)
 
-    def broadcast(self, batch: int) -> dict:
-        """The parameters with every (n, 1) array expanded to a contiguous (n, B) copy.
+    def rows(self, state: int = 0) -> np.ndarray:
+        """Rows of ``x`` holding state number ``state`` of every device (n,)."""
+        return self.off + np.arange(self.n) * self.ns + state
 
-        Same values as :attr:`p`; an operation between arrays of equal shape skips
-        numpy's broadcasting set-up, which at these sizes costs more than the arithmetic.
-        """
-        return {k: np.ascontiguousarray(np.broadcast_to(v, (self.n, batch)))
-                if isinstance(v, np.ndarray) and v.shape == (self.n, 1) else v for k, v in self.p.items()}
+    def place(self, x0: np.ndarray, xi: np.ndarray) -> None:
+        """Write the model's initial states ``xi`` (ns, n, 1) into ``x0`` (n_x, 1)."""
+        for k in range(self.ns):
+            x0[self.rows(k), 0] = xi[k, :, 0]
 
 
-def _as_slice(idx):
-    """An integer index array as the equivalent slice when it is a contiguous increasing run."""
-    idx = np.asarray(idx, int)
-    if idx.ndim == 1 and idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return slice(int(idx[0]), int(idx[0]) + idx.size)
-    return idx
+def _family(blocks: Sequence[_Block], order: np.ndarray | None = None) -> kernel.Family:
+    """The kernel's arrays of a family's devices (block order, or by ``dev`` if ``order``
+    is the number of devices: then device i is the one with ``dev == i``)."""
+    rows = [(b, j) for b in blocks for j in range(b.n)]
+    coefs = [b.model.pack(b.p) for b in blocks]
+    n_c = max([c.shape[1] for c in coefs], default=1)
+    coef = np.zeros((len(rows), n_c))
+    kinds, devs, offs, nss = (np.zeros(len(rows), np.int64) for _ in range(4))
+    i = 0
+    for b, c in zip(blocks, coefs):
+        sl = slice(i, i + b.n)
+        coef[sl, :c.shape[1]] = c
+        kinds[sl], devs[sl], offs[sl], nss[sl] = kind(b.family, b.model.NAME), b.dev, b.rows(0), b.ns
+        i += b.n
+    if order is not None:
+        perm = np.argsort(devs, kind="stable")
+        kinds, devs, offs, nss, coef = kinds[perm], devs[perm], offs[perm], nss[perm], coef[perm]
+    return kernel.Family(kinds, devs, offs, nss, np.ascontiguousarray(coef))
 
 
 class Simulator:
@@ -136,11 +137,7 @@ class Simulator:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.case, self.B, self.dt, self.nl_iters = case, int(batch), float(dt), int(nl_iters)
         self.fault_admittance = complex(fault_admittance)
-        overrides = {k.upper(): dict(v) for k, v in (overrides or {}).items()}
         self.pf = pf if pf is not None else solve_power_flow(case)
-        sb = case.base_mva
-        v0 = self.pf.v
-        nb = case.n_bus
         self.observe = np.array([case.bus_index(b) for b in observe], int)
         self.controlled = np.array([case.bus_index(b) for b in controlled], int)
         if record is True:
@@ -148,39 +145,42 @@ class Simulator:
         elif record is False or record is None:
             rec = np.zeros(0, int)
         elif isinstance(record, str) and record == "all":
-            rec = np.arange(nb)
+            rec = np.arange(case.n_bus)
         else:
             rec = np.array([case.bus_index(b) for b in record], int)
         self._record = record is not False and record is not None
         self.record_buses = rec
+        self._build_blocks({k.upper(): dict(v) for k, v in (overrides or {}).items()})
+        self._init_machines()
+        ybus_load = self._init_loads()
+        self._build_network(ybus_load)
+        self.reset([Scenario()] * self.B)
 
-        # --- generators and their controls --------------------------------------------
-        g = case.generators
+    # ------------------------------------------------------------------------------------
+    # set-up
+    # ------------------------------------------------------------------------------------
+
+    def _build_blocks(self, overrides: dict) -> None:
+        """Model blocks of the machines, their controls and the motors; state rows."""
+        case, g = self.case, self.case.generators
         on = np.flatnonzero(g.status)
-        self.gen_bus = g.bus[on]
+        self.gen_bus, self.gen_ids, self.mbase = g.bus[on], g.id[on], g.mbase[on].astype(float)
         self.gen_numbers = case.bus_numbers[self.gen_bus]
-        self.gen_ids = g.id[on]
-        self.mbase = g.mbase[on].astype(float)
         gkey = {(int(case.bus_numbers[g.bus[k]]), str(g.id[k])): j for j, k in enumerate(on)}
-        s_gen = self.pf.s_gen[on]
         by_kind: dict[str, dict[str, list]] = {"machine": {}, "exciter": {}, "governor": {}, "load": {}}
         for r in case.dynamics:
-            kind = MODEL_KIND.get(r.model)
-            if kind is None:
+            kind_ = MODEL_KIND.get(r.model)
+            if kind_ is None:
                 raise CaseError(f"dynamic model {r.model} is not supported", source=r.source)
-            by_kind[kind].setdefault(r.model, []).append(r)
-        n_gen = len(on)
-        machine_of = -np.ones(n_gen, int)
-        self._blocks_gen, self._blocks_exc, self._blocks_gov, self._blocks_mot = [], [], [], []
-        off = 0
+            by_kind[kind_].setdefault(r.model, []).append(r)
+        self._n_x = 0
 
-        def block(model, recs, dev, extra=None):
-            nonlocal off
+        def block(model, family, recs, dev, extra=None):
             where = [f"bus {r.bus} id {r.id} ({r.source})" for r in recs]
-            p = build_params(model.NAME, model.PARAMS, [{**r.params, **(extra[i] if extra else {})} for i, r in enumerate(recs)],
-                             where, overrides.get(model.NAME))
-            b = _Block(model, p, where, np.asarray(dev, int), off, len(model.STATES), len(recs))
-            off += b.ns * b.n
+            p = build_params(model.NAME, model.PARAMS, [{**r.params, **(extra[i] if extra else {})}
+                                                        for i, r in enumerate(recs)], where, overrides.get(model.NAME))
+            b = _Block(model, family, p, where, np.asarray(dev, int), self._n_x)
+            self._n_x += b.ns * b.n
             return b
 
         def generators_of(name, recs):
@@ -192,13 +192,15 @@ class Simulator:
                                     source=r.source)
             return dev
 
+        self._blocks_gen, self._blocks_exc, self._blocks_gov = [], [], []
+        machine_of = -np.ones(len(on), int)
         for name, recs in by_kind["machine"].items():
             if name not in GENERATORS:
                 raise CaseError(f"machine model {name} is not implemented", source=recs[0].source)
             dev = generators_of(name, recs)
             machine_of[dev] = 1
             extra = [{"ra": float(g.ra[on[j]]), "xs": float(g.xs[on[j]])} for j in dev]
-            self._blocks_gen.append(block(GENERATORS[name], recs, dev, extra))
+            self._blocks_gen.append(block(GENERATORS[name], "generator", recs, dev, extra))
         missing = np.flatnonzero(machine_of < 0)
         if len(missing):
             raise CaseError("generators without a machine model: "
@@ -207,117 +209,126 @@ class Simulator:
             for name, recs in by_kind[fam].items():
                 if name not in reg:
                     raise CaseError(f"{fam} model {name} is not implemented", source=recs[0].source)
-                out.append(block(reg[name], recs, generators_of(name, recs)))
+                out.append(block(reg[name], fam, recs, generators_of(name, recs)))
+        self._blocks_mot = [block(LOADS[name], "load", recs, dev) for name, recs, dev in self._motor_records(by_kind)]
+        self.motor_bus = np.concatenate([self.case.loads.bus[b.dev] for b in self._blocks_mot] + [np.zeros(0, int)])
+        self.motor_numbers = case.bus_numbers[self.motor_bus]
+        self.n_motor = len(self.motor_bus)
+        first = np.cumsum([0] + [b.n for b in self._blocks_mot])
+        self._motor_slices = [(b, slice(k, k + b.n)) for b, k in zip(self._blocks_mot, first)]
+        self.n_x = self._n_x
 
-        # --- loads: static admittance + motors ------------------------------------------
-        ld = case.loads
-        vm0 = np.abs(v0)
-        lon = ld.status.astype(bool)
-        vb = vm0[ld.bus]
-        s_load = ((ld.p + 1j * ld.q) + (ld.ip + 1j * ld.iq) * vb + (ld.g - 1j * ld.b) * vb ** 2) * lon
-        s_static = s_load.copy()
-        motor_loads = []
+    def _motor_records(self, by_kind) -> list:
+        """``(model name, records, load indices)`` of the dynamic loads in service with a
+        motor share."""
+        case, ld = self.case, self.case.loads
+        out = []
         for name, recs in by_kind["load"].items():
             if name not in LOADS:
                 raise CaseError(f"load model {name} is not implemented", source=recs[0].source)
-            dev, s_m = [], []
-            for r in recs:
-                li = case.load_index(r.bus, r.id)
-                frac = float(ld.motor_fraction[li])
-                if not lon[li] or frac <= 0:
-                    continue
-                dev.append(li)
-                s_m.append(frac * s_load[li].real)
-            if not dev:
-                continue
-            motor_loads.append((name, [r for r in recs if case.load_index(r.bus, r.id) in dev], dev, np.array(s_m)))
-        self.motor_bus = np.zeros(0, int)
-        for name, recs, dev, pm_ in motor_loads:
-            b = block(LOADS[name], recs, dev)
-            self._blocks_mot.append(b)
-            self.motor_bus = np.concatenate([self.motor_bus, ld.bus[dev]])
-        n_x = off
-        self.n_x = n_x
-        self.motor_numbers = case.bus_numbers[self.motor_bus]
+            keep = [(r, case.load_index(r.bus, r.id)) for r in recs]
+            keep = [(r, li) for r, li in keep if ld.status[li] and ld.motor_fraction[li] > 0]
+            if keep:
+                out.append((name, [r for r, _ in keep], [li for _, li in keep]))
+        return out
 
-        # --- initial state ----------------------------------------------------------------
-        x0 = np.zeros((n_x, 1))
-        efd0 = np.full((n_gen, 1), np.nan)
-        pm0 = np.full((n_gen, 1), np.nan)
+    def _init_machines(self) -> None:
+        """Initial machine, exciter and governor states from the power flow; Norton admittances."""
+        sb, v0, n_gen = self.case.base_mva, self.pf.v, len(self.gen_bus)
+        s_gen = self.pf.s_gen[np.flatnonzero(self.case.generators.status)]
+        self.x0 = np.zeros((self.n_x, 1))
+        efd0, pm0 = np.full((n_gen, 1), np.nan), np.full((n_gen, 1), np.nan)
         self._ygen = np.zeros((n_gen, 1), complex)   # Norton admittance, system base
         for b in self._blocks_gen:
-            v = v0[self.gen_bus[b.dev]][:, None]
-            s = (s_gen[b.dev] * sb / self.mbase[b.dev])[:, None]
             if hasattr(b.model, "check"):
                 bad = b.model.check(b.p)
                 if bad:
                     raise CaseError("; ".join(f"{b.where[i]}: {m}" for i, m in bad), record=b.model.NAME)
-            xi, e0, p0 = b.model.init(b.p, v, s)
-            b.view(x0)[...] = xi
+            s = (s_gen[b.dev] * sb / self.mbase[b.dev])[:, None]
+            xi, e0, p0 = b.model.init(b.p, v0[self.gen_bus[b.dev]][:, None], s)
+            b.place(self.x0, xi)
             efd0[b.dev] = np.nan if e0 is None else e0
             pm0[b.dev] = p0
             self._ygen[b.dev] = b.model.admittance(b.p) * (self.mbase[b.dev] / sb)[:, None]
+        vm0 = np.abs(v0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             for b in self._blocks_exc:
                 if np.any(np.isnan(efd0[b.dev])):
                     raise CaseError(f"{b.model.NAME} on a machine without field (GENCLS)", record=b.model.NAME)
-                b.view(x0)[...] = b.model.init(b.p, efd0[b.dev], vm0[self.gen_bus[b.dev]][:, None], b.where)
+                b.place(self.x0, b.model.init(b.p, efd0[b.dev], vm0[self.gen_bus[b.dev]][:, None], b.where))
             for b in self._blocks_gov:
-                b.view(x0)[...] = b.model.init(b.p, pm0[b.dev], b.where)
+                b.place(self.x0, b.model.init(b.p, pm0[b.dev], b.where))
         self.init_warnings = [str(w.message) for w in caught]
-        self._efd0, self._pm0 = efd0, pm0
-        self._motor_d0 = []
-        k = 0
-        self._motor_slices = []
-        for b, (name, recs, dev, pmot) in zip(self._blocks_mot, motor_loads):
-            q_m = pmot * np.tan(np.arccos(np.clip(b.p["CompPF"][:, 0], 1e-6, 1.0)))
-            xi, d = b.model.init(b.p, (pmot + 0j)[:, None], vm0[ld.bus[dev]][:, None], sb, b.where)
-            b.view(x0)[...] = xi
-            self._motor_d0.append(d)
-            s_static[dev] -= pmot + 1j * q_m
-            self._motor_slices.append(slice(k, k + b.n))
-            k += b.n
-        self.n_motor = k
-        self.x0 = x0
-        ystatic = np.conj(s_static) / vm0[ld.bus] ** 2
-        ybus_load = np.bincount(ld.bus, weights=ystatic.real, minlength=nb) + 1j * np.bincount(ld.bus, weights=ystatic.imag, minlength=nb)
-        self.p_load0 = np.bincount(ld.bus, weights=s_load.real, minlength=nb)  # initial P per bus (pu)
+        self._efd0, self._pm0 = efd0[:, 0], pm0[:, 0]
 
-        # --- network ports ------------------------------------------------------------------
+    def _init_loads(self) -> np.ndarray:
+        """Initial motor states and discrete variables; returns the static load admittance
+        per bus (n_bus,) complex (the motors' initial consumption taken out)."""
+        case, ld, sb = self.case, self.case.loads, self.case.base_mva
+        vm0 = np.abs(self.pf.v)
+        vb = vm0[ld.bus]
+        s_load = ((ld.p + 1j * ld.q) + (ld.ip + 1j * ld.iq) * vb + (ld.g - 1j * ld.b) * vb ** 2) * ld.status.astype(bool)
+        s_static = s_load.copy()
+        n_d = max([len(b.model.DISCRETE) for b in self._blocks_mot], default=0)
+        self._d0 = np.zeros((self.n_motor, n_d))
+        k = 0
+        for b in self._blocks_mot:
+            pmot = ld.motor_fraction[b.dev] * s_load[b.dev].real
+            q_m = pmot * np.tan(np.arccos(np.clip(b.p["CompPF"][:, 0], 1e-6, 1.0)))
+            xi, d = b.model.init(b.p, (pmot + 0j)[:, None], vm0[ld.bus[b.dev]][:, None], sb, b.where)
+            b.place(self.x0, xi)
+            self._d0[k:k + b.n, :d.shape[1]] = d
+            s_static[b.dev] -= pmot + 1j * q_m
+            k += b.n
+        ystatic = np.conj(s_static) / vm0[ld.bus] ** 2
+        nb = case.n_bus
+        self.p_load0 = np.bincount(ld.bus, weights=s_load.real, minlength=nb)  # initial P per bus (pu)
+        return (np.bincount(ld.bus, weights=ystatic.real, minlength=nb)
+                + 1j * np.bincount(ld.bus, weights=ystatic.imag, minlength=nb))
+
+    def _build_network(self, ybus_load: np.ndarray) -> None:
+        """Ports (injections, observed and recorded buses) and the port-reduced network."""
         nl_bus = np.unique(np.concatenate([self.motor_bus, self.controlled]))
         inj = list(dict.fromkeys(list(self.gen_bus) + list(nl_bus)))
         ports = list(dict.fromkeys(inj + list(self.observe) + list(self.record_buses)))
-        self.inj_bus = np.array(inj, int)
-        self.port_bus = np.array(ports, int)
+        self.inj_bus, self.port_bus = np.array(inj, int), np.array(ports, int)
         pos = {b: i for i, b in enumerate(ports)}
-        self._gport = np.array([pos[b] for b in self.gen_bus], int)
-        self._nlport = np.array([pos[b] for b in nl_bus], int)
-        self._mport = np.array([pos[b] for b in self.motor_bus], int)
-        self._oport = np.array([pos[b] for b in self.observe], int)
-        self._rport = np.array([pos[b] for b in self.record_buses], int)
-        self._cg = np.zeros((len(inj), n_gen))
-        self._cg[self._gport, np.arange(n_gen)] = 1.0
         nlpos = {b: i for i, b in enumerate(nl_bus)}
-        self._cm = np.zeros((len(nl_bus), self.n_motor))
-        self._cm[[nlpos[b] for b in self.motor_bus], np.arange(self.n_motor)] = 1.0
-        self._ctrl_nl = np.array([nlpos[b] for b in self.controlled], int)
-        self._nl_inj = np.array([inj.index(b) for b in nl_bus], int)
-        self._ys_ctrl = ybus_load[self.controlled][:, None]    # static admittance at controlled buses
         ctrl_index = {b: i for i, b in enumerate(self.controlled)}
-        self._motor_ctrl = np.array([ctrl_index.get(b, -1) for b in self.motor_bus], int)
-        y = case.ybus() + np.diag(ybus_load)
+        self._oport = np.array([pos[b] for b in self.observe], int)
+        self._rport = np.array([pos[b] for b in self.record_buses], np.int64)
+        self._nl_inj = np.array([inj.index(b) for b in nl_bus], int)
+        self._cg = np.zeros((len(inj), len(self.gen_bus)))
+        self._cg[[pos[b] for b in self.gen_bus], np.arange(len(self.gen_bus))] = 1.0
+        self._ports = dict(
+            gport=np.array([pos[b] for b in self.gen_bus], np.int64),
+            nlport=np.array([pos[b] for b in nl_bus], np.int64),
+            mport=np.array([pos[b] for b in self.motor_bus], np.int64),
+            m_nl=np.array([nlpos[b] for b in self.motor_bus], np.int64),
+            ctrl_nl=np.array([nlpos[b] for b in self.controlled], np.int64),
+            ys_ctrl=np.ascontiguousarray(ybus_load[self.controlled], complex),
+            motor_ctrl=np.array([ctrl_index.get(b, -1) for b in self.motor_bus], np.int64),
+            ygen=np.ascontiguousarray(self._ygen[:, 0]))
+        y = self.case.ybus() + np.diag(ybus_load)
         np.add.at(y, (self.gen_bus, self.gen_bus), self._ygen[:, 0])
         self.net = PortNetwork(y, self.port_bus, self.inj_bus)
         self._topo_keys = [-1]
-        self._work = [{} for _ in self._blocks_gen]
-        self._cm_identity = self._cm.shape[0] == self._cm.shape[1] and np.array_equal(self._cm, np.eye(self._cm.shape[0]))
-        # hot-path indices as slices where they are contiguous (views instead of copies)
-        self._gport_s, self._mport_s = _as_slice(self._gport), _as_slice(self._mport)
-        self._nlport_s, self._ctrl_nl_s = _as_slice(self._nlport), _as_slice(self._ctrl_nl)
-        self._oport_s = _as_slice(self._oport)
-        self._blocks_all = self._blocks_gen + self._blocks_exc + self._blocks_gov + self._blocks_mot
-        self.reset([Scenario()] * self.B)
+        n_gen = len(self.gen_bus)
+        self._families = (_family(self._blocks_gen, order=n_gen), _family(self._blocks_exc),
+                          _family(self._blocks_gov), _family(self._blocks_mot))
+
+    def _system(self) -> kernel.System:
+        """The kernel's description of the case, with one network per topology key."""
+        zs = [self.net.z(k, self.fault_admittance) for k in self._topo_keys]
+        # generator sources straight to port voltages: Zg = Z[:, inj] C_g diag(y_gen)
+        zg = np.stack([(z @ self._cg) * self._ygen[:, 0] for z in zs])
+        znn = np.stack([z[np.ix_(self._ports["nlport"], self._nl_inj)] for z in zs])
+        zpn = np.stack([z[:, self._nl_inj] for z in zs])
+        net = kernel.Network(np.ascontiguousarray(zg), np.ascontiguousarray(znn), np.ascontiguousarray(zpn),
+                             **self._ports)
+        return kernel.System(*self._families, self._efd0, self._pm0, net, self.dt, self.nl_iters,
+                             float(self.case.base_mva))
 
     # ------------------------------------------------------------------------------------
     # public API
@@ -342,48 +353,46 @@ class Simulator:
                 codes.append(0)
                 k_on.append(-1)
                 k_off.append(-1)
-        self._zlist = [self.net.z(k, self.fault_admittance) for k in self._topo_keys]
-        # generator sources straight to port voltages: Zg = Z[:, inj] C_g diag(y_gen)
-        self._zglist = [(z @ self._cg) * self._ygen[:, 0] for z in self._zlist]
-        self._fault_code = np.array(codes, int)
-        self._k_on, self._k_off = np.array(k_on), np.array(k_off)
-        self._topo_events = {int(k) for k in np.concatenate([self._k_on, self._k_off]) if k >= 0}
-        self._topo = None
+        self._sys = self._system()
+        code, k_on, k_off = (np.array(a, np.int64) for a in (codes, k_on, k_off))
+        B, n_port, n_nl = self.B, len(self.port_bus), len(self._ports["nlport"])
         self.k = 0
-        for b in self._blocks_all:
-            b.__dict__.pop("_views", None)
-            b.pb = b.broadcast(self.B)
-        self.x = np.ascontiguousarray(np.repeat(self.x0, self.B, axis=1))
-        self._efd_b = np.repeat(self._efd0, self.B, axis=1)
-        self._pm_b = np.repeat(self._pm0, self.B, axis=1)
-        self._omega_b = np.zeros((len(self.gen_bus), self.B))
-        self._e_b = np.zeros((len(self.gen_bus), self.B), complex)
-        self._buf = {n: np.zeros_like(self.x) for n in ("xp", "f0", "f1", "prev")}
-        self._ones_x = np.ones(self.x.size)
-        self._views = {n: self._block_views(a) for n, a in (("x", self.x), *self._buf.items())}
-        self.motor_d = [{k: np.repeat(v, self.B, axis=1) for k, v in d.items()} for d in self._motor_d0]
-        self.online = np.ones((len(self.controlled), self.B))
-        self._shed_changed()
-        self.diverged = np.zeros(self.B, bool)
-        self.diverged_at = np.full(self.B, np.nan)
-        self._any_diverged = False
-        self._set_topology(0)
-        self._vnl = None
-        self._vt_memo = None
-        iters, self.nl_iters = self.nl_iters, max(self.nl_iters, 8)
-        self._refresh_motor_weights()
-        self.v = self._solve(self._views["x"])
-        self.nl_iters = iters
-        self._theta0 = np.angle(self.v[self._mport]) if self.n_motor else None
-        self._switched = False
+        self._x = np.ascontiguousarray(np.repeat(self.x0.T, B, axis=0))
+        self.online = np.ones((len(self.controlled), B))
+        self.diverged = np.zeros(B, bool)
+        self.diverged_at = np.full(B, np.nan)
+        self._batch = kernel.Batch(self._x, np.ascontiguousarray(np.repeat(self._d0[None], B, axis=0)),
+                                   np.zeros((B, n_port), complex), np.zeros((B, n_nl), complex),
+                                   np.zeros((B, self.n_motor)), np.ones((B, len(self.controlled))), self.diverged,
+                                   self.diverged_at, np.where((k_on <= 0) & (0 < k_off), code, 0), k_on, k_off, code)
+        self._work = kernel.work(self._sys, self.n_x)
+        kernel.initial_solve(self._sys, self._batch, max(self.nl_iters, 8), self._work)
         self.init_mismatch = float(np.max(np.abs(self.v - self.pf.v[self.port_bus][:, None])))
-        self._trace = {k: [] for k in ("t", "v", "omega", "delta", "pe", "motor_p", "motor_q")} if self._record else None
+        self._trace = [] if self._record else None
         return self.observation()
 
     @property
     def t(self) -> float:
         """Simulated time (s)."""
         return self.k * self.dt
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state (n_x, B), a view: writing it changes the simulation (:meth:`state_rows`)."""
+        return self._x.T
+
+    @property
+    def v(self) -> np.ndarray:
+        """Port voltages (n_port, B) complex at :attr:`t`, in :attr:`port_bus` order."""
+        return self._batch.v.T
+
+    def state_rows(self, model: str, state: str) -> np.ndarray:
+        """Rows of :attr:`x` holding ``state`` of every device of ``model`` (e.g. "GENSAL", "eqp")."""
+        blocks = [b for b in self._blocks_gen + self._blocks_exc + self._blocks_gov + self._blocks_mot
+                  if b.model.NAME == model.upper()]
+        if not blocks:
+            raise KeyError(f"no {model} devices in this case")
+        return np.concatenate([b.rows(b.model.STATES.index(state)) for b in blocks])
 
     def shed(self, fractions) -> np.ndarray:
         """Remove ``fractions`` (B, n_controlled) of the *initial* load at the controlled buses.
@@ -400,7 +409,6 @@ class Simulator:
         new = np.where(self.diverged, self.online, new)
         applied = (self.online - new).T
         self.online = new
-        self._shed_changed()
         return applied
 
     def advance(self, duration: float) -> dict:
@@ -408,21 +416,28 @@ class Simulator:
         n = int(round(duration / self.dt))
         if abs(n * self.dt - duration) > 1e-9:
             raise ValueError(f"duration {duration} is not a multiple of dt = {self.dt}")
-        with np.errstate(all="ignore"):
-            for _ in range(n):
-                self._step()
+        self._batch.online[...] = self.online.T
+        rec = self._record_buffers(n if self._trace is not None else 0)
+        kernel.advance(self._sys, self._batch, self.k, n, rec, self._work)
+        if self._trace is not None and n:
+            self._trace.append((self.t + self.dt * np.arange(1, n + 1), rec))
+        self.k += n
         return self.observation()
 
     def observation(self) -> dict:
         """Observations, scenario-major: ``v`` (B, n_observe) |V| pu, ``load_fraction``
-        (B, n_controlled), ``motor`` dict of (B, n_motor) arrays, ``t``, ``diverged`` (B,)."""
+        (B, n_controlled), ``motor`` dict of (B, n_motor) arrays (discrete variables
+        :data:`MOTOR_OBSERVED`, ``p_mw``), ``t``, ``diverged`` (B,)."""
         motor = {}
         if self.n_motor:
-            for key in ("runA", "runB", "fthA", "fthB", "kcon"):
-                ds = [d[key] for d in self.motor_d]
-                motor[key] = (ds[0] if len(ds) == 1 else np.concatenate(ds, axis=0)).T.copy()
-            motor["p_mw"] = (self._motor_power().real * self.case.base_mva).T
-        return {"t": self.t, "v": np.abs(self.v[self._oport]).T, "load_fraction": self.online.T.copy(),
+            d = self._batch.d
+            motor = {key: np.concatenate([d[:, sl, getattr(b.model.DISC, key)] for b, sl in self._motor_slices], axis=1)
+                     for key in MOTOR_OBSERVED}
+            self._batch.online[...] = self.online.T
+            s = np.zeros((self.B, self.n_motor), complex)
+            kernel.motor_power(self._sys, self._batch, self._work, s)
+            motor["p_mw"] = s.real * self.case.base_mva
+        return {"t": self.t, "v": np.abs(self._batch.v[:, self._oport]), "load_fraction": self.online.T.copy(),
                 "motor": motor, "diverged": self.diverged.copy()}
 
     def trace(self) -> dict:
@@ -432,7 +447,17 @@ class Simulator:
         ``motor_p`` / ``motor_q`` (n_steps, n_motor, B) (MW, Mvar)."""
         if self._trace is None:
             raise RuntimeError("construct the Simulator with record=... to record traces")
-        out = {k: np.asarray(v) for k, v in self._trace.items()}
+        chunks = [r for _, r in self._trace]
+
+        def cat(name):
+            a = [getattr(r, name) for r in chunks]
+            shape = (self.B, 0) + getattr(self._record_buffers(0), name).shape[2:]
+            return np.concatenate(a, axis=1).transpose(1, 2, 0) if a else np.zeros(shape).transpose(1, 2, 0)
+
+        motor = cat("motor")
+        out = {"t": np.concatenate([t for t, _ in self._trace]) if self._trace else np.zeros(0),
+               "v": cat("v"), "omega": cat("omega"), "delta": cat("delta"), "pe": cat("pe"),
+               "motor_p": motor.real, "motor_q": motor.imag}
         out["buses"] = self.case.bus_numbers[self.record_buses]
         out["generators"] = self.gen_numbers
         out["motors"] = self.motor_numbers
@@ -442,250 +467,9 @@ class Simulator:
     # internals
     # ------------------------------------------------------------------------------------
 
-    def _set_topology(self, k: int) -> None:
-        """Select each scenario's network for the step starting at step index ``k``.
-
-        The topology only changes at a fault's first or clearing step (``_topo_events``).
-        """
-        if self._topo is not None and k not in self._topo_events:
-            self._switched = False
-            return
-        faulted = (self._k_on <= k) & (k < self._k_off)
-        topo = np.where(faulted, self._fault_code, 0)
-        if self._topo is not None and np.array_equal(topo, self._topo):
-            self._switched = False
-            return
-        self._switched = self._topo is not None
-        self._changed = np.ones(self.B, bool) if self._topo is None else topo != self._topo
-        self._topo = topo
-        u = np.unique(topo)
-        n_nl = len(self._nlport)
-        if len(u) == 1:
-            self._z, self._zb = self._zlist[u[0]], None
-            z = self._z
-            self._zg = self._zglist[u[0]]
-            self._znn = z[np.ix_(self._nlport, self._nl_inj)]
-            self._zpn = z[:, self._nl_inj]
-            self._znn_t = np.ascontiguousarray(np.broadcast_to(self._znn[:, :, None], (n_nl, n_nl, self.B)))
-        else:
-            self._z, self._zb = None, np.stack(self._zlist)[topo]
-            z = self._zb
-            self._zg = np.stack(self._zglist)[topo]
-            self._znn = z[:, self._nlport][:, :, self._nl_inj]
-            self._zpn = z[:, :, self._nl_inj]
-            self._znn_t = np.ascontiguousarray(self._znn.transpose(1, 2, 0))
-
-    @staticmethod
-    def _bmul(z, i):
-        """``z @ i`` per scenario: z (p, q) shared or (B, p, q); i (q, B) -> (p, B)."""
-        if z.ndim == 2:
-            return z @ i
-        return np.matmul(z, i.T[:, :, None])[:, :, 0].T
-
-    def _block_views(self, a: np.ndarray) -> tuple:
-        """Per-family lists of every block's (n_states, n, B) view of ``a`` (n_vars, B)."""
-        return tuple([b.view(a) for b in blocks] for blocks in
-                     (self._blocks_gen, self._blocks_exc, self._blocks_gov, self._blocks_mot))
-
-    def _shed_changed(self) -> None:
-        """Quantities derived from ``online``: motor online fractions, shed-load admittance."""
-        ext = np.vstack([self.online, np.ones((1, self.B))])
-        self._fon = ext[self._motor_ctrl]
-        self._shedding = bool(np.any(self.online < 1.0))
-        self._yshed = -(1.0 - self.online) * self._ys_ctrl
-
-    def _refresh_motor_weights(self) -> None:
-        """Per-motor factors of the admittance that depend only on discrete state and shedding."""
-        self._motor_w = [b.model.weights(b.pb, d, self._fon[sl])
-                         for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices)]
-
-    def _motor_voltage(self, vn):
-        """Motor |V| (n_motor, B) for the nonlinear-bus voltages ``vn`` (n_nl, B), and each
-        motor block's voltage terms (``voltage_terms``), memoised on the ``vn`` object: a
-        solve's solution is also the derivatives' voltage and the next solve's first guess."""
-        memo = self._vt_memo
-        if memo is not None and memo[0] is vn:
-            return memo[1], memo[2]
-        vmag = np.abs(vn)
-        vm = vmag if self._cm_identity else self._cm.T @ vmag
-        vts = [b.model.voltage_terms(b.pb, vm[sl]) for b, sl in zip(self._blocks_mot, self._motor_slices)]
-        self._vt_memo = (vn, vm, vts)
-        return vm, vts
-
-    def _motor_admittance(self, mviews, vmag_m, weights=None, vts=None):
-        """(n_motor, B) equivalent admittance of every motor, system base."""
-        weights = self._motor_w if weights is None else weights
-        vts = [None] * len(self._blocks_mot) if vts is None else vts
-        if len(self._blocks_mot) == 1:
-            b = self._blocks_mot[0]
-            return b.model.admittance_w(b.pb, weights[0], vmag_m, mviews[0][1], vts[0])
-        out = np.empty((self.n_motor, self.B), complex)
-        for b, w, xb, sl, vt in zip(self._blocks_mot, weights, mviews, self._motor_slices, vts):
-            out[sl] = b.model.admittance_w(b.pb, w, vmag_m[sl], xb[1], vt)
-        return out
-
-    def _motor_power(self):
-        vm = np.abs(self.v[self._mport_s])
-        w = [b.model.weights(b.pb, d, self._fon[sl])
-             for b, d, sl in zip(self._blocks_mot, self.motor_d, self._motor_slices)]
-        y = self._motor_admittance(self._views["x"][3], vm, w)
-        return np.conj(y) * vm * vm
-
-    def _nl_admittance(self, mviews, vn):
-        """(n_nl, B) admittance of motors + shed correction at the nonlinear buses."""
-        if self.n_motor:
-            vm, vts = self._motor_voltage(vn)
-            y = self._motor_admittance(mviews, vm, vts=vts)
-            if not self._cm_identity:
-                y = self._cm @ y + 0j
-        else:
-            y = np.zeros(vn.shape, complex)
-        if self._shedding:
-            y[self._ctrl_nl_s] += self._yshed
-        return y
-
-    def _solve(self, xv):
-        """Port voltages (n_port, B) complex for the state whose block views are ``xv``.
-
-        Generators are linear Norton sources: ``V_lin = Z_g E`` with ``Z_g = Z C_g
-        diag(y_gen)`` per topology, one product. Motors and shed static loads are
-        voltage-dependent admittances ``Y(|V|)`` at the nonlinear buses: each of the
-        ``nl_iters`` passes evaluates Y at the latest voltages and solves the small
-        per-scenario system ``(I + Z_nn diag(Y)) V_n = V_lin`` exactly.
-        """
-        e = self._e_b
-        for b, xb, w in zip(self._blocks_gen, xv[0], self._work):
-            w.clear()
-            e[b.sel] = b.model.source(b.pb, xb, w)
-        v = self._bmul(self._zg, e)
-        if len(self._nlport) == 0:
-            return v
-        vlin = v[self._nlport_s]
-        if not self.n_motor and not self._shedding:
-            self._vnl = vlin                 # no nonlinear admittance: V_n = V_lin exactly
-            return v
-        vn = vlin if self._vnl is None else self._vnl
-        # without motors Y does not depend on V: one pass gives what every further one would
-        for _ in range(self.nl_iters if self.n_motor else 1):
-            y = self._nl_admittance(xv[3], vn)
-            vn = solve_unit_plus_diag(self._znn_t, y, vlin)
-        self._vnl = vn
-        return v - self._bmul(self._zpn, y * vn)
-
-    def _rhs(self, xv, v, vn, fbus, dxv):
-        """Fill the derivative blocks ``dxv`` for the state views ``xv``, port voltages ``v``
-        and nonlinear-bus voltages ``vn`` (the motors' terminal voltages)."""
-        vg = v[self._gport_s]
-        vt = np.abs(vg)
-        efd, pm, omega = self._efd_b, self._pm_b, self._omega_b
-        gx, ex, gvx, mx = xv
-        gd, ed, gvd, md = dxv
-        for b, xb in zip(self._blocks_gen, gx):
-            omega[b.sel] = xb[1]
-        for b, xb, db in zip(self._blocks_exc, ex, ed):
-            sel = b.sel
-            efd[sel] = b.model.efd(b.pb, xb)
-            b.model.derivatives(b.pb, xb, vt[sel], db)
-        for b, xb, db in zip(self._blocks_gov, gvx, gvd):
-            om = omega[b.sel]
-            pm[b.sel] = b.model.pm(b.pb, xb, om)
-            b.model.derivatives(b.pb, xb, om, db)
-        for b, xb, db, w in zip(self._blocks_gen, gx, gd, self._work):
-            sel = b.sel
-            b.model.derivatives(b.pb, xb, vg[sel], efd[sel], pm[sel], db, w)
-        if self.n_motor:
-            vm, vts = self._motor_voltage(vn)
-            for b, xb, db, d, sl, vt in zip(self._blocks_mot, mx, md, self.motor_d, self._motor_slices, vts):
-                b.model.derivatives(b.pb, xb, d, vm[sl], fbus[sl], db, vt)
-
-    def _fbus(self, theta_new, theta_old):
-        """Bus frequency (pu) seen by the motors from the angle change over one step."""
-        dth = theta_new - theta_old
-        if not np.abs(dth).max() <= np.pi:
-            dth -= _TWO_PI * np.rint(dth / _TWO_PI)      # wrap to [-pi, pi]
-        return 1.0 + dth / (OMEGA_B * self.dt)
-
-    def _step(self) -> None:
-        """One modified-Euler step of every scenario (see the module docstring)."""
-        x, dt = self.x, self.dt
-        xp, f0, f1, xn = (self._buf[k] for k in ("xp", "f0", "f1", "prev"))
-        vx, vxp, vf0, vf1 = (self._views[k] for k in ("x", "xp", "f0", "f1"))
-        self._set_topology(self.k)
-        if self.n_motor:
-            self._refresh_motor_weights()
-        v0 = self._solve(vx)
-        fb0 = None
-        if self.n_motor:
-            v0m = v0[self._mport_s]
-            th0 = np.arctan2(v0m.imag, v0m.real)          # np.angle, without its Python wrapper
-            fb0 = self._fbus(th0, self._theta0)
-            if self._switched:
-                fm = np.concatenate([xb[1] for xb in vx[3]], axis=0)
-                fb0 = np.where(self._changed, fm, fb0)
-        self._rhs(vx, v0, self._vnl, fb0, vf0)
-        np.multiply(f0, dt, out=xp)
-        xp += x
-        v1 = self._solve(vxp)
-        if self.n_motor:
-            v1m = v1[self._mport_s]
-            fb1 = self._fbus(np.arctan2(v1m.imag, v1m.real), th0)
-        else:
-            fb1 = None
-        self._rhs(vxp, v1, self._vnl, fb1, vf1)
-        f0 += f1
-        f0 *= 0.5 * dt
-        np.add(x, f0, out=xn)               # the new state goes to the spare buffer: the
-        self.x, self._buf["prev"] = xn, x   # old one stays intact for _freeze_diverged
-        self._views["x"], self._views["prev"] = self._views["prev"], vx
-        prev, x = x, xn
-        self.k += 1
-        if self.n_motor:
-            vm1 = np.abs(v1m)
-            for b, xb, d, sl in zip(self._blocks_mot, self._views["x"][3], self.motor_d, self._motor_slices):
-                b.model.update_discrete(b.pb, xb, d, vm1[sl], dt)
-            self._theta0 = th0
-        # divergence: the cheap whole-batch test (a finite sum means every entry is finite)
-        # settles the common case; the per-scenario test runs only when it fails
-        if self._any_diverged or not (np.abs(v1).max() <= 5.0 and np.isfinite(x.reshape(-1) @ self._ones_x)):
-            v1 = self._freeze_diverged(x, v1, prev)
-        self.v = v1
-        if self._trace is not None:
-            self._record_step(x, v1)
-
-    def _freeze_diverged(self, x, v1, prev):
-        """Flag scenarios whose state is non-finite or |V| > 5 pu; restore their last state."""
-        bad = ~np.all(np.isfinite(x), axis=0) | ~np.all(np.isfinite(v1), axis=0) | np.any(np.abs(v1) > 5.0, axis=0)
-        new_bad = bad & ~self.diverged
-        if np.any(new_bad):
-            self.diverged_at[new_bad] = self.t
-            self.diverged |= new_bad
-        self._any_diverged = bool(np.any(self.diverged))
-        if self._any_diverged:
-            x[:, self.diverged] = prev[:, self.diverged]
-            v1 = np.where(self.diverged, self.v, v1)
-            if self._vnl is not None:
-                self._vnl = np.where(self.diverged, np.nan_to_num(self._vnl), self._vnl)
-        return v1
-
-    def _record_step(self, x, v):
-        tr = self._trace
-        tr["t"].append(self.t)
-        tr["v"].append(v[self._rport].copy())
-        n_gen = len(self.gen_bus)
-        om = np.empty((n_gen, self.B))
-        de = np.empty((n_gen, self.B))
-        pe = np.empty((n_gen, self.B), complex)
-        vg = v[self._gport]
-        for b in self._blocks_gen:
-            xv = b.view(x)
-            om[b.dev] = 1.0 + xv[1]
-            de[b.dev] = xv[0]
-            i = self._ygen[b.dev] * (b.model.source(b.p, xv) - vg[b.dev])
-            pe[b.dev] = vg[b.dev] * np.conj(i)
-        tr["omega"].append(om)
-        tr["delta"].append(de)
-        tr["pe"].append(pe)
-        if self.n_motor:
-            s = self._motor_power() * self.case.base_mva
-            tr["motor_p"].append(s.real)
-            tr["motor_q"].append(s.imag)
+    def _record_buffers(self, n: int) -> kernel.Record:
+        """Trace arrays for ``n`` steps (B, n, .)."""
+        B, n_gen = self.B, len(self.gen_bus)
+        return kernel.Record(self._rport, np.zeros((B, n, len(self._rport)), complex), np.zeros((B, n, n_gen)),
+                             np.zeros((B, n, n_gen)), np.zeros((B, n, n_gen), complex),
+                             np.zeros((B, n, self.n_motor), complex))

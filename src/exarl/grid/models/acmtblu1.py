@@ -42,7 +42,8 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import pack as _pack
 
 NAME = "ACMTBLU1"
 FAMILY = "load"
@@ -89,53 +90,35 @@ PARAMS = (
 )
 
 
-def _power(base, expo, flag, mask):
-    """``base ** expo`` where ``mask`` (0 elsewhere); ``base`` is 0 outside ``mask``.
+#: positions of the discrete variables in a device's row
+DISC = coefficients(*DISCRETE)
+COEFS = coefficients("Tstall", "Trestart", "Tv", "Tf", "Rstall", "Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2", "Kq2",
+                     "Nq2", "Frst", "Vrst", "CmpKpf", "CmpKqf", "Vc1off", "Vc2off", "Vc1on", "Vc2on", "Tth", "Th1t",
+                     "Th2t", "Fuvr", "UVtr1", "Ttr1", "UVtr2", "Ttr2", "Vstall_a", "Vbrk_a", "P0", "Q0", "mscale",
+                     "ystall_r", "ystall_i", "ystall2")
 
-    Cheap paths: exponent 1 or 2, and any positive exponent (then ``0 ** expo = 0`` and
-    the mask is not needed); ``mask`` is a callable, evaluated only for the general case.
-    """
-    if flag == 1:
+
+@jit
+def _power(base, expo):
+    """``base ** expo`` (exact for the common exponents 1 and 2)."""
+    if expo == 1.0:
         return base
-    if flag == 2:
+    if expo == 2.0:
         return base * base
-    if flag == 3:
-        return np.power(base, expo)
-    out = np.zeros(base.shape)
-    np.power(base, expo, out=out, where=mask())
-    return out
+    return base ** expo
 
 
-def _running_curve(p, v):
-    """Voltage terms of the running curves (P, Q) without P0/Q0, for v (n, B).
-
-    Below Vbrk only the ``*2`` terms are non-zero, above it only the ``*1`` terms; each
-    side is skipped when no unit is on it (its terms are then exactly 0).
-    """
-    vb = p["Vbrk_a"]
-    fl = p["_flags"]
-    dp = dq = 0.0
-    dn = np.maximum(vb - v, 0.0)
-    if dn.any():
-        dp = p["Kp2"] * _power(dn, p["Np2"], fl["Np2"], lambda: v < vb)
-        dq = p["Kq2"] * _power(dn, p["Nq2"], fl["Nq2"], lambda: v < vb)
-    if fl["Kp1"] or fl["Kq1"]:
-        up = np.maximum(v - vb, 0.0)
-        if fl["Kp1"]:
-            dp = dp + p["Kp1"] * _power(up, p["Np1"], fl["Np1"], lambda: v >= vb)
-        if fl["Kq1"]:
-            dq = dq + p["Kq1"] * _power(up, p["Nq1"], fl["Nq1"], lambda: v >= vb)
+@jit
+def running_curve(v, vbrk, kp1, np1, kq1, nq1, kp2, np2, kq2, nq2):
+    """Voltage terms ``(dP, dQ)`` of the running curves without P0/Q0 at voltage ``v`` (pu):
+    the ``*2`` terms below Vbrk, the ``*1`` terms at or above it."""
+    if v < vbrk:
+        dn = vbrk - v
+        return kp2 * _power(dn, np2), kq2 * _power(dn, nq2)
+    up = v - vbrk
+    dp = kp1 * _power(up, np1) if kp1 != 0 else 0.0
+    dq = kq1 * _power(up, nq1) if kq1 != 0 else 0.0
     return dp, dq
-
-
-def _flags(p):
-    f = {}
-    for k in ("Np1", "Nq1", "Np2", "Nq2"):
-        e = p[k]
-        f[k] = 1 if np.all(e == 1) else (2 if np.all(e == 2) else (3 if np.all(e > 0) else 0))
-    f["Kp1"] = bool(np.any(p["Kp1"] != 0))
-    f["Kq1"] = bool(np.any(p["Kq1"] != 0))
-    return f
 
 
 def init(p, s0, v0, base_mva, where):
@@ -148,30 +131,26 @@ def init(p, s0, v0, base_mva, where):
     v0 : float (n, 1), initial voltage magnitude (pu).
     base_mva : float, system base (MVA).
 
-    Returns ``(x (4, n, 1), d)`` with ``d`` the discrete variables (n, 1).
+    Returns ``(x (4, n, 1), d (n, len(DISCRETE)))`` with ``d`` the discrete variables.
     """
     problems = []
     lf = np.where(p["CompLF"] > 0, p["CompLF"], 1.0)
     p["CompLF"] = lf
     p["Vstall_a"] = p["Vstall"] * (1.0 + p["LFadj"] * (lf - 1.0))
     p["Vbrk_a"] = p["Vbrk"] * (1.0 + p["LFadj"] * (lf - 1.0))
-    p["_flags"] = _flags(p)
-    p["_frst"] = bool(np.any(p["Frst"] > 0))
-    p["_thon"] = (p["Th1t"] > 0) & (p["Th2t"] > p["Th1t"])
-    p["_thermal"] = bool(np.any(p["_thon"]))
-    p["_thspan"] = np.where(p["_thon"], p["Th2t"] - p["Th1t"], 1.0)
-    p["_uv"] = bool(np.any(p["Fuvr"] > 0))
     pmw = s0.real * base_mva
     p["MVA"] = pmw / lf
     p["mscale"] = p["MVA"] / base_mva
     pinit = lf
     qinit = lf * np.tan(np.arccos(np.clip(p["CompPF"], 1e-6, 1.0)))
-    dp, dq = _running_curve(p, v0)
-    p["P0"] = pinit - dp
-    p["Q0"] = qinit - dq
-    p["Ystall"] = 1.0 / (p["Rstall"] + 1j * p["Xstall"])
-    p["_ystall2"] = np.abs(p["Ystall"]) ** 2
-    p["_frst_on"] = p["Frst"] > 0
+    keys = ("Vbrk_a", "Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2", "Kq2", "Nq2")
+    curve = np.array([running_curve.py_func(float(v0[i, 0]), *(float(p[k][i, 0]) for k in keys))
+                      for i in range(v0.shape[0])]).reshape(-1, 2)
+    p["P0"] = pinit - curve[:, :1]
+    p["Q0"] = qinit - curve[:, 1:]
+    ystall = 1.0 / (p["Rstall"] + 1j * p["Xstall"])
+    p["ystall_r"], p["ystall_i"] = ystall.real, ystall.imag
+    p["ystall2"] = np.abs(ystall) ** 2
     for i in range(v0.shape[0]):
         if pmw[i, 0] <= 0:
             problems.append(f"{where[i]}: motor power {pmw[i, 0]:g} MW must be > 0")
@@ -181,161 +160,126 @@ def init(p, s0, v0, base_mva, where):
             problems.append(f"{where[i]}: need Vc2off <= Vc1off and Vc2on <= Vc1on")
     if problems:
         raise CaseError("; ".join(problems), record=NAME)
-    one = np.ones_like(v0)
-    zero = np.zeros_like(v0)
-    d = {k: (one if k in ("runA", "runB", "fthA", "fthB", "kcon", "kmin", "kuv") else zero).copy() for k in DISCRETE}
+    d = np.zeros((v0.shape[0], len(DISCRETE)))
+    d[:, [DISC.runA, DISC.runB, DISC.fthA, DISC.fthB, DISC.kcon, DISC.kmin, DISC.kuv]] = 1.0
     i0 = np.hypot(pinit, qinit) / v0
     th0 = i0 ** 2 * p["Rstall"]
-    x = np.stack([v0, one, th0, th0])
+    x = np.stack([v0, np.ones_like(v0), th0, th0])
     return x, d
 
 
-def voltage_terms(p, v):
-    """The parts of the running admittance that depend on the voltage alone, for v (n, B):
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
+
+
+@jit
+def voltage_terms(c, v):
+    """The parts of the running admittance that depend on the voltage ``v`` (pu) alone:
     ``(P0 + dP(v), Q0 + dQ(v), max(v, 1e-6)^2)``; see :func:`running_admittance`."""
-    dp, dq = _running_curve(p, v)
+    dp, dq = running_curve(v, c[COEFS.Vbrk_a], c[COEFS.Kp1], c[COEFS.Np1], c[COEFS.Kq1], c[COEFS.Nq1],
+                           c[COEFS.Kp2], c[COEFS.Np2], c[COEFS.Kq2], c[COEFS.Nq2])
     vs = np.maximum(v, 1e-6)
-    vs *= vs
-    return p["P0"] + dp, p["Q0"] + dq, vs
+    return c[COEFS.P0] + dp, c[COEFS.Q0] + dq, vs * vs
 
 
-def running_admittance(p, v, fm, vt=None):
-    """Admittance of one *running* unit on its running curve (motor base), (n, B) complex.
-
-    ``vt`` may give :func:`voltage_terms` of ``v`` when the caller already has them.
-    """
-    pv, qv, vs = voltage_terms(p, v) if vt is None else vt
+@jit
+def running_admittance(c, vt, fm):
+    """Admittance (complex, motor base) of one *running* unit on its running curve, from the
+    :func:`voltage_terms` ``vt`` of its voltage and the measured frequency ``fm`` (pu)."""
+    pv, qv, vs = vt
     df = fm - 1.0
-    pr = pv * (1.0 + p["CmpKpf"] * df)
-    qr = qv * (1.0 + p["CmpKqf"] * df)
-    y = np.empty(v.shape, complex)             # (pr - j qr) / vs^2, built in place
-    np.divide(pr, vs, out=y.real)
-    np.divide(qr, vs, out=y.imag)
-    np.negative(y.imag, out=y.imag)
-    return y
+    pr = pv * (1.0 + c[COEFS.CmpKpf] * df)
+    qr = qv * (1.0 + c[COEFS.CmpKqf] * df)
+    return complex(pr / vs, -(qr / vs))
 
 
-def part_admittances(p, d, v, fm):
-    """Unit admittances of parts A and B, each (n, B) complex, motor base."""
-    yrun = running_admittance(p, v, fm)
-    ok = v >= p["Vstall_a"]
-    ya = np.where(ok & (d["runA"] > 0.5), yrun, p["Ystall"])
-    yb = np.where(ok & (d["runB"] > 0.5), yrun, p["Ystall"])
-    return ya, yb
+@jit
+def weights(c, d, fonline):
+    """The factors of the motor admittance that change only with the discrete state ``d``
+    (len(DISCRETE),) and the fraction ``fonline`` not shed: ``(s_run, s_tot)``, system base
+    per unit admittance. ``s_tot`` weighs every connected unit, ``s_run`` those that run."""
+    scale = c[COEFS.mscale] * fonline * d[DISC.kuv] * d[DISC.kcon]
+    wa = (1.0 - c[COEFS.Frst]) * d[DISC.fthA]
+    wb = c[COEFS.Frst] * d[DISC.fthB]
+    s_run = scale * (wa * (d[DISC.runA] > 0.5) + wb * (d[DISC.runB] > 0.5))
+    return s_run, scale * (wa + wb)
 
 
-def weights(p, d, fonline):
-    """The factors of the motor admittance that change only with the discrete state and
-    the shedding: ``(s_run, s_tot)``, each (n, B), system base per unit admittance.
-
-    ``s_tot`` weighs every connected unit, ``s_run`` those of them that run; see
-    :func:`admittance_w`. ``fonline`` is the fraction of the motor not shed (n, B).
-    """
-    scale = p["mscale"] * fonline * d["kuv"] * d["kcon"]
-    wa = (1.0 - p["Frst"]) * d["fthA"]
-    wb = p["Frst"] * d["fthB"]
-    s_run = scale * (wa * (d["runA"] > 0.5) + wb * (d["runB"] > 0.5))
-    s_tot = scale * (wa + wb)
-    return s_run, s_tot
-
-
-def admittance_w(p, w, v, fm, vt=None):
-    """Total equivalent admittance of the motor (pu system base), (n, B) complex, from the
-    :func:`weights` ``w``: running units on the running curve, the others (and every unit
-    below Vstall) the stall impedance. The injection is ``-Y V``. ``vt``: as in
-    :func:`running_admittance`."""
+@jit
+def admittance(c, w, v, fm, vt):
+    """Equivalent admittance (complex, pu system base) of the motor at voltage ``v`` (pu) from
+    its :func:`weights` ``w`` and :func:`voltage_terms` ``vt``: running units on the running
+    curve, the others (and every unit below Vstall) the stall impedance. Injection ``-Y V``."""
     s_run, s_tot = w
-    s_ok = s_run * (v >= p["Vstall_a"])
-    return s_ok * running_admittance(p, v, fm, vt) + (s_tot - s_ok) * p["Ystall"]
+    s_ok = s_run * (v >= c[COEFS.Vstall_a])
+    return s_ok * running_admittance(c, vt, fm) + (s_tot - s_ok) * complex(c[COEFS.ystall_r], c[COEFS.ystall_i])
 
 
-def admittance(p, d, v, fm, fonline):
-    """Total equivalent admittance of the motor (pu system base), (n, B) complex.
-
-    ``fonline`` is the fraction of the motor not shed (n, B). The injection is ``-Y V``.
-    """
-    return admittance_w(p, weights(p, d, fonline), v, fm)
-
-
-def derivatives(p, x, d, v, fbus, dx, vt=None):
-    """Fill ``dx`` (4, n, B): voltage/frequency measurement lags and the thermal states.
-
-    ``vt``: as in :func:`running_admittance`.
-    """
-    vm, fm, tha, thb = x[0], x[1], x[2], x[3]
-    np.subtract(v, vm, out=dx[0])
-    dx[0] /= p["Tv"]
-    np.subtract(fbus, fm, out=dx[1])
-    dx[1] /= p["Tf"]
+@jit
+def derivatives(c, x, d, v, fbus, dx, vt):
+    """Fill ``dx`` (4,): voltage/frequency measurement lags and the thermal states, for the
+    terminal voltage ``v`` (pu, its :func:`voltage_terms` ``vt``) and bus frequency ``fbus`` (pu)."""
+    vm, fm = x[0], x[1]
+    dx[0] = (v - vm) / c[COEFS.Tv]
+    dx[1] = (fbus - fm) / c[COEFS.Tf]
     # thermal input I^2 Rstall with I = |Y| V of the unit's branch (running or stalled)
-    ok = v >= p["Vstall_a"]
-    y2run = np.abs(running_admittance(p, v, fm, vt)) ** 2
-    for run, th, out in ((d["runA"], tha, dx[2]), (d["runB"], thb, dx[3])):
-        i2 = np.where(ok & (run > 0.5), y2run, p["_ystall2"]) * v * v
-        np.multiply(i2, p["Rstall"], out=out)
-        out -= th
-        out /= p["Tth"]
+    ok = v >= c[COEFS.Vstall_a]
+    yrun = running_admittance(c, vt, fm)
+    y2run = yrun.real * yrun.real + yrun.imag * yrun.imag
+    for part, run in ((2, d[DISC.runA]), (3, d[DISC.runB])):
+        i2 = (y2run if ok and run > 0.5 else c[COEFS.ystall2]) * v * v
+        dx[part] = (i2 * c[COEFS.Rstall] - x[part]) / c[COEFS.Tth]
 
 
-def update_discrete(p, x, d, v, dt):
-    """Advance timers, stall/restart, thermal trip, contactor and UV relay by one step.
+@jit
+def _stall_and_restart(c, d, v, dt):
+    """Stall timers of both parts, stall after Tstall below Vstall, restart of part B after
+    Trestart above Vrst."""
+    low = v < c[COEFS.Vstall_a]
+    for run, tst in ((DISC.runA, DISC.tstA), (DISC.runB, DISC.tstB)):
+        d[tst] = d[tst] + dt if d[run] > 0.5 and low else 0.0
+        if d[tst] > c[COEFS.Tstall]:
+            d[run] = 0.0
+    can = c[COEFS.Frst] > 0 and d[DISC.runB] < 0.5 and v > c[COEFS.Vrst]
+    d[DISC.trst] = d[DISC.trst] + dt if can else 0.0
+    if d[DISC.trst] > c[COEFS.Trestart]:
+        d[DISC.runB] = 1.0
+        d[DISC.tstB] = 0.0
+        d[DISC.trst] = 0.0
 
-    ``v`` is the terminal voltage magnitude at the end of the step (n, B); ``d`` is
-    updated in place. Each block is skipped when nothing can change (the common case);
-    the tests for that are made together, with one reduction.
-    """
-    vm, tha, thb = x[0], x[2], x[3]
-    tsta, tstb, rb, kcon, kmin = d["tstA"], d["tstB"], d["runB"], d["kcon"], d["kmin"]
-    th1 = p["Th1t"]
-    c = np.empty((8,) + v.shape, bool)
-    low, hot_a, hot_b = c[0], c[4], c[5]
-    np.less(v, p["Vstall_a"], out=low)
-    np.not_equal(tsta, 0.0, out=c[1])
-    np.not_equal(tstb, 0.0, out=c[2])
-    np.less(rb, 0.5, out=c[3])
-    np.greater(tha, th1, out=hot_a)
-    np.greater(thb, th1, out=hot_b)
-    np.less(vm, p["Vc1off"], out=c[6])
-    np.less(kcon, 1.0, out=c[7])
-    any_low, live_a, live_b, stalled_b, any_hot_a, any_hot_b, c_low, c_open = c.reshape(8, -1).any(axis=1).tolist()
-    # stall (each part separately; identical while both run)
-    for run, tst, live in ((d["runA"], tsta, live_a), (rb, tstb, live_b)):
-        if any_low or live:
-            tst[...] = np.where((run > 0.5) & low, tst + dt, 0.0)
-            run[tst > p["Tstall"]] = 0.0
-    if any_low or live_b:
-        stalled_b = bool((rb < 0.5).any())
-    # restart of part B
-    if p["_frst"] and stalled_b:
-        trst = d["trst"]
-        can = p["_frst_on"] & (rb < 0.5) & (v > p["Vrst"])
-        trst[...] = np.where(can, trst + dt, 0.0)
-        restart = trst > p["Trestart"]
-        if restart.any():
-            rb[restart] = 1.0
-            tstb[restart] = 0.0
-            trst[restart] = 0.0
-    # thermal relay
-    if p["_thermal"]:
-        th2 = p["Th2t"]
-        for th, hot, any_hot, fth in ((tha, hot_a, any_hot_a, d["fthA"]), (thb, hot_b, any_hot_b, d["fthB"])):
-            if any_hot:
-                f = np.minimum(np.maximum((th2 - th) / p["_thspan"], 0.0), 1.0)
-                fth[...] = np.where(hot & p["_thon"], np.minimum(fth, f), fth)
-    # contactor
-    if c_low or c_open:
-        c1off, c2off, c1on, c2on = p["Vc1off"], p["Vc2off"], p["Vc1on"], p["Vc2on"]
-        band_off = np.where(c1off > c2off, c1off - c2off, 1.0)
-        trip = np.where(c1off > c2off, np.clip((c1off - vm) / band_off, 0.0, 1.0), (vm < c2off) * 1.0)
-        kcon[...] = np.minimum(kcon, 1.0 - trip)
-        kmin[...] = np.minimum(kmin, kcon)
-        band_on = np.where(c1on > c2on, c1on - c2on, 1.0)
-        rec = np.where(c1on > c2on, np.clip((vm - c2on) / band_on, 0.0, 1.0), (vm >= c1on) * 1.0)
-        kcon[...] = np.where(vm >= c2on, np.maximum(kcon, 1.0 - (1.0 - kmin) * (1.0 - rec)), kcon)
-        kmin[kcon >= 1.0] = 1.0
-    # undervoltage relay
-    if p["_uv"]:
-        on = p["Fuvr"] > 0
-        for k, vt, tt in (("tuv1", p["UVtr1"], p["Ttr1"]), ("tuv2", p["UVtr2"], p["Ttr2"])):
-            d[k][...] = np.where(on & (vm < vt), d[k] + dt, 0.0)
-            d["kuv"][...] = np.where(on & (d[k] > tt), np.minimum(d["kuv"], 1.0 - p["Fuvr"]), d["kuv"])
+
+@jit
+def _contactor(c, d, vm):
+    """Contactor drop-out below Vc1off (all below Vc2off) and reconnection above Vc2on (all
+    above Vc1on), for the measured voltage ``vm`` (pu)."""
+    c1off, c2off, c1on, c2on = c[COEFS.Vc1off], c[COEFS.Vc2off], c[COEFS.Vc1on], c[COEFS.Vc2on]
+    trip = clip((c1off - vm) / (c1off - c2off), 0.0, 1.0) if c1off > c2off else (vm < c2off) * 1.0
+    kcon = np.minimum(d[DISC.kcon], 1.0 - trip)
+    kmin = np.minimum(d[DISC.kmin], kcon)
+    if vm >= c2on:
+        rec = clip((vm - c2on) / (c1on - c2on), 0.0, 1.0) if c1on > c2on else (vm >= c1on) * 1.0
+        kcon = np.maximum(kcon, 1.0 - (1.0 - kmin) * (1.0 - rec))
+    d[DISC.kcon] = kcon
+    d[DISC.kmin] = 1.0 if kcon >= 1.0 else kmin
+
+
+@jit
+def update_discrete(c, x, d, v, dt):
+    """Advance timers, stall/restart, thermal trip, contactor and UV relay of one device by
+    one step: ``v`` is the terminal voltage (pu) at the end of the step, ``x`` (4,) the
+    states, ``d`` (len(DISCRETE),) is updated in place."""
+    vm = x[0]
+    _stall_and_restart(c, d, v, dt)
+    th1, th2 = c[COEFS.Th1t], c[COEFS.Th2t]
+    if th1 > 0 and th2 > th1:              # thermal relay: the tripped fraction only grows
+        for th, fth in ((x[2], DISC.fthA), (x[3], DISC.fthB)):
+            if th > th1:
+                d[fth] = np.minimum(d[fth], clip((th2 - th) / (th2 - th1), 0.0, 1.0))
+    _contactor(c, d, vm)
+    fuvr = c[COEFS.Fuvr]
+    if fuvr > 0:                           # undervoltage relay
+        for t, vtr, ttr in ((DISC.tuv1, c[COEFS.UVtr1], c[COEFS.Ttr1]), (DISC.tuv2, c[COEFS.UVtr2], c[COEFS.Ttr2])):
+            d[t] = d[t] + dt if vm < vtr else 0.0
+            if d[t] > ttr:
+                d[DISC.kuv] = np.minimum(d[DISC.kuv], 1.0 - fuvr)

@@ -6,9 +6,17 @@ A dynamic model is a module with
   "load") and ``STATES`` (names of its continuous states, in block order);
 * ``PARAMS``: a tuple of :class:`Param` (name as in the PSS/E dyr record, default,
   unit, meaning, validity);
-* plain numpy functions of ``(p, x, inputs)`` where ``p`` maps a parameter name to an
-  array of shape ``(n, 1)`` (one row per device, broadcast against scenarios) and ``x`` is
-  the model's state block viewed as ``(n_states, n, B)``.
+* ``init``: numpy set-up over the devices, with ``p`` mapping a parameter name to an array
+  of shape ``(n, 1)`` (one row per device); it adds derived values to ``p`` and returns the
+  initial states ``(n_states, n, 1)``;
+* ``COEFS`` (:func:`coefficients`) naming the values the equations read, and
+  ``pack(p)``, the ``(n, len(COEFS))`` array of them (:func:`pack`);
+* the equations, written once, for **one device in one scenario**: functions compiled by
+  :func:`jit` of a coefficient row ``c`` (``COEFS`` order), the device's states ``x``
+  (n_states,) and scalar inputs, filling the derivatives ``dx`` (n_states,). The
+  simulator's kernel (:mod:`exarl.grid.kernel`) calls them for every device and scenario;
+  the same functions compile for a GPU thread per scenario (``numba.cuda.jit(device=True)``
+  of ``f.py_func``), and run as plain Python under ``NUMBA_DISABLE_JIT=1``.
 
 Per-unit conventions: machine quantities are on the machine MVA base; the simulator
 converts currents to the system base at the network interface.
@@ -16,14 +24,38 @@ converts currents to the system base at the network interface.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+import numba
 import numpy as np
 
 from exarl.grid.errors import CaseError
 
-__all__ = ["Param", "ModelData", "build_params", "quadratic_saturation"]
+__all__ = ["Param", "ModelData", "build_params", "quadratic_saturation", "saturation", "jit", "coefficients",
+           "pack", "clip", "magnitude"]
+
+
+def jit(fn):
+    """Compile a model equation (numba nopython; IEEE float semantics, so a division by zero
+    gives inf/nan, which the simulator's divergence check catches). ``fn.py_func`` is the
+    Python original, usable on numpy arrays where it only uses arithmetic and ufuncs."""
+    return numba.njit(error_model="numpy", _nrt=False)(fn)
+
+
+def coefficients(*names: str):
+    """A named tuple mapping each name to its column in the coefficient row (``C.H`` -> 3).
+
+    Numba reads a module-level one as compile-time constants.
+    """
+    return namedtuple("Coefs", names)(*range(len(names)))
+
+
+def pack(p: Mapping[str, np.ndarray], coefs) -> np.ndarray:
+    """The ``(n, len(coefs))`` float array of ``p[name]`` (each (n, 1)) in ``coefs`` order."""
+    return np.ascontiguousarray(np.hstack([np.broadcast_to(np.asarray(p[k], float), p[coefs._fields[0]].shape)
+                                           for k in coefs._fields]))
 
 #: Validity rules understood by :class:`Param` (a rule name -> predicate on the value).
 _RULES = {
@@ -150,10 +182,21 @@ def quadratic_saturation(s1: np.ndarray, s2: np.ndarray, e1: float | np.ndarray 
     return a, b
 
 
-def saturation(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``Se(x) = B (x - A)^2 / x`` for ``x > A``, else 0 (PSS/E quadratic form)."""
+@jit
+def saturation(x, a, b):
+    """``Se(x) = B (x - A)^2 / x`` for ``x > A``, else 0 (PSS/E quadratic form); scalars
+    (compiled) or arrays (``saturation.py_func``)."""
     d = np.maximum(x - a, 0.0)
-    se = b * d
-    se *= d
-    se /= np.maximum(x, 1e-6)
-    return se
+    return b * d * d / np.maximum(x, 1e-6)
+
+
+@jit
+def magnitude(z):
+    """``|z|`` as ``sqrt(re^2 + im^2)`` (within an ulp of ``abs``, without ``hypot``'s cost)."""
+    return np.sqrt(z.real * z.real + z.imag * z.imag)
+
+
+@jit
+def clip(x, lo, hi):
+    """``min(max(x, lo), hi)`` (NaN propagates, as numpy's)."""
+    return np.minimum(np.maximum(x, lo), hi)

@@ -23,7 +23,8 @@ import warnings
 
 import numpy as np
 
-from exarl.grid.models.base import Param, quadratic_saturation, saturation
+from exarl.grid.models.base import Param, clip, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import pack as _pack
 
 NAME = "EXDC1"
 FAMILY = "exciter"
@@ -49,94 +50,73 @@ PARAMS = (
 )
 
 
+COEFS = coefficients("TR", "TB", "TA", "KA", "VRMAX", "VRMIN", "KE", "TE", "TF1", "kftf", "tctb", "Vref",
+                     "satA", "satB")
+
+
 def prepare(p):
-    """Derived constants and which optional blocks are present (python flags)."""
+    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
     e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
     e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
-    p["_satA"], p["_satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
-    p["_has_sat"] = bool(np.any(p["_satB"] > 0))
-    for k in ("TR", "TB", "TA"):
-        on = p[k] > 0
-        p["_" + k] = "all" if on.all() else ("none" if not on.any() else "mixed")
-        p["_" + k + "s"] = np.where(on, p[k], 1.0)
-    p["_kftf"] = p["KF"] / p["TF1"]
-    p["_tctb"] = np.where(p["TB"] > 0, p["TC"] / p["_TBs"], 1.0)
-
-
-def _sat(p, efd):
-    if not p["_has_sat"]:
-        return 0.0
-    return saturation(efd, p["_satA"], p["_satB"])
+    p["satA"], p["satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
+    p["kftf"] = p["KF"] / p["TF1"]
+    p["tctb"] = np.where(p["TB"] > 0, p["TC"] / np.where(p["TB"] > 0, p["TB"], 1.0), 1.0)
 
 
 def init(p, efd0, vt0, where=None):
     """States for field voltage ``efd0`` and terminal voltage ``vt0`` (n, 1); sets ``Vref``."""
     prepare(p)
-    vr0 = (p["KE"] + _sat(p, efd0)) * efd0
+    vr0 = (p["KE"] + saturation.py_func(efd0, p["satA"], p["satB"])) * efd0
     out = (vr0 > p["VRMAX"]) | (vr0 < p["VRMIN"])
     if np.any(out):
         idx = np.flatnonzero(out)
         warnings.warn(f"EXDC1 {[where[i] if where else i for i in idx]}: initial VR outside VRMIN..VRMAX", stacklevel=2)
     y0 = vr0 / p["KA"]
-    vll0 = np.where(p["TB"] > 0, y0 * (1.0 - p["_tctb"]), 0.0)
-    xf0 = p["_kftf"] * efd0
+    vll0 = np.where(p["TB"] > 0, y0 * (1.0 - p["tctb"]), 0.0)
+    xf0 = p["kftf"] * efd0
     p["Vref"] = vt0 + y0
     return np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0])
 
 
-def efd(p, x):
-    """Field voltage output (n, B)."""
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
+
+
+@jit
+def efd(c, x):
+    """Field voltage output (pu) of one device."""
     return x[3]
 
 
-def _pick(flag, mask, a, b):
-    """``a`` where the block is present, ``b`` where it is algebraic; ``a``/``b`` are
-    callables, evaluated only when their value is used."""
-    if flag == "all":
-        return a()
-    if flag == "none":
-        return b()
-    return np.where(mask, a(), b())
-
-
-def derivatives(p, x, vt, dx):
-    """Fill ``dx`` (5, n, B) for terminal voltage magnitude ``vt`` (n, B)."""
+@jit
+def derivatives(c, x, vt, dx):
+    """Fill ``dx`` (5,) for terminal voltage magnitude ``vt`` (pu) of one device; a zero
+    TR, TB or TA makes that block algebraic (its derivative 0)."""
     vm, vll, vr, e, xf = x[0], x[1], x[2], x[3], x[4]
-    if p["_TR"] == "none":
+    if c[COEFS.TR] > 0:
+        vmeas = vm
+        dx[0] = (vt - vm) / c[COEFS.TR]
+    else:
         vmeas = vt
         dx[0] = 0.0
+    fb = c[COEFS.kftf] * e - xf
+    u = c[COEFS.Vref] - vmeas - fb
+    if c[COEFS.TB] > 0:
+        y = u * c[COEFS.tctb] + vll
+        dx[1] = (u * (1.0 - c[COEFS.tctb]) - vll) / c[COEFS.TB]
     else:
-        tr_on = p["TR"] > 0
-        vmeas = _pick(p["_TR"], tr_on, lambda: vm, lambda: vt)
-        dx[0] = _pick(p["_TR"], tr_on, lambda: (vt - vm) / p["_TRs"], lambda: 0.0)
-    fb = p["_kftf"] * e - xf
-    u = p["Vref"] - vmeas - fb
-    if p["_TB"] == "none":
         y = u
         dx[1] = 0.0
-    else:
-        tb_on = p["TB"] > 0
-        y = _pick(p["_TB"], tb_on, lambda: u * p["_tctb"] + vll, lambda: u)
-        dx[1] = _pick(p["_TB"], tb_on, lambda: (u * (1.0 - p["_tctb"]) - vll) / p["_TBs"], lambda: 0.0)
-    vrmax, vrmin = p["VRMAX"], p["VRMIN"]
-    if p["_TA"] == "none":
-        dx[2] = 0.0
-        vr_eff = np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax)
-    else:
-        dvr = dx[2] if p["_TA"] == "all" else np.empty_like(vr)
-        np.subtract(p["KA"] * y, vr, out=dvr)
-        dvr /= p["_TAs"]
+    vrmax, vrmin = c[COEFS.VRMAX], c[COEFS.VRMIN]
+    if c[COEFS.TA] > 0:
+        dvr = (c[COEFS.KA] * y - vr) / c[COEFS.TA]
         # non-windup limits: no rise at VRMAX, no fall at VRMIN
-        np.minimum(dvr, np.where(vr >= vrmax, 0.0, np.inf), out=dvr)
-        np.maximum(dvr, np.where(vr <= vrmin, 0.0, -np.inf), out=dvr)
-        vr_lim = np.minimum(np.maximum(vr, vrmin), vrmax)
-        if p["_TA"] == "all":
-            vr_eff = vr_lim
-        else:
-            ta_on = p["TA"] > 0
-            dx[2] = np.where(ta_on, dvr, 0.0)
-            vr_eff = np.where(ta_on, vr_lim, np.minimum(np.maximum(p["KA"] * y, vrmin), vrmax))
-    field = p["KE"] * e if not p["_has_sat"] else (p["KE"] + _sat(p, e)) * e
-    np.subtract(vr_eff, field, out=dx[3])
-    dx[3] /= p["TE"]
-    np.divide(fb, p["TF1"], out=dx[4])
+        dvr = np.minimum(dvr, 0.0) if vr >= vrmax else dvr
+        dx[2] = np.maximum(dvr, 0.0) if vr <= vrmin else dvr
+        vr_eff = clip(vr, vrmin, vrmax)
+    else:
+        dx[2] = 0.0
+        vr_eff = clip(c[COEFS.KA] * y, vrmin, vrmax)
+    dx[3] = (vr_eff - (c[COEFS.KE] + saturation(e, c[COEFS.satA], c[COEFS.satB])) * e) / c[COEFS.TE]
+    dx[4] = fb / c[COEFS.TF1]

@@ -16,7 +16,8 @@ import warnings
 
 import numpy as np
 
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import pack as _pack
 
 NAME = "GAST"
 FAMILY = "governor"
@@ -43,15 +44,28 @@ def init(p, pm0, where=None):
     return np.stack([pm0, pm0, pm0])
 
 
-def pm(p, x, omega=None):
-    return x[1] if omega is None else x[1] - p["Dt"] * omega
+COEFS = coefficients("R", "T1", "T2", "T3", "AT", "KT", "VMAX", "VMIN", "Dt", "P0")
 
 
-def derivatives(p, x, omega, dx):
-    u = np.minimum(p["P0"] - omega / p["R"], p["AT"] + p["KT"] * (p["AT"] - x[2]))
-    x1 = np.minimum(np.maximum(x[0], p["VMIN"]), p["VMAX"])
-    r = (u - x1) / p["T1"]
-    r[((x1 >= p["VMAX"]) & (r > 0)) | ((x1 <= p["VMIN"]) & (r < 0))] = 0.0
-    dx[0] = r
-    dx[1] = (x1 - x[1]) / p["T2"]
-    dx[2] = (x[1] - x[2]) / p["T3"]
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
+
+
+@jit
+def pm(c, x, omega):
+    """Mechanical power (pu machine base) of one device at speed deviation ``omega`` (pu)."""
+    return x[1] - c[COEFS.Dt] * omega
+
+
+@jit
+def derivatives(c, x, omega, dx):
+    """Fill ``dx`` (3,) for speed deviation ``omega`` (pu) of one device."""
+    at = c[COEFS.AT]
+    u = np.minimum(c[COEFS.P0] - omega / c[COEFS.R], at + c[COEFS.KT] * (at - x[2]))
+    x1 = clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX])
+    r = (u - x1) / c[COEFS.T1]
+    held = (x1 >= c[COEFS.VMAX] and r > 0) or (x1 <= c[COEFS.VMIN] and r < 0)
+    dx[0] = 0.0 if held else r
+    dx[1] = (x1 - x[1]) / c[COEFS.T2]
+    dx[2] = (x[1] - x[2]) / c[COEFS.T3]

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, coefficients, jit
+from exarl.grid.models.base import pack as _pack
 
 NAME = "GENCLS"
 FAMILY = "generator"
@@ -34,6 +35,7 @@ PARAMS = (
     Param("xs", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
     Param("speed_effects", 1.0, "-", "1: Tm = Pm/speed (PSS/E); 0: Tm = Pm (ANDES)", "fraction"),
 )
+COEFS = coefficients("E0", "H", "D", "speed_effects", "yr", "yi")
 
 
 def admittance(p):
@@ -57,25 +59,34 @@ def init(p, v, s):
     i = np.conj(s / v)
     e = v + (p["ra"] + 1j * p["xs"]) * i
     p["E0"] = np.abs(e)
+    y = admittance(p)
+    p["yr"], p["yi"] = y.real, y.imag
     x = np.stack([np.angle(e), np.zeros(e.shape)])
     pm = np.real(e * np.conj(i))
     return x, None, pm
 
 
-def source(p, x, work=None):
-    """Internal source voltage behind the Norton admittance, (n, B) complex."""
-    e = p["E0"] * np.exp(1j * x[0])
-    if work is not None:
-        work["e"] = e
-    return e
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def derivatives(p, x, v, efd, pm, dx, work=None):
-    """Fill ``dx`` (2, n, B); returns the electrical torque Te (n, B)."""
-    e = work["e"] if work is not None and "e" in work else p["E0"] * np.exp(1j * x[0])
-    i = (e - v) * admittance(p)
-    te = np.real(e * np.conj(i))
+@jit
+def source(c, x):
+    """``(E, exp(j delta))``: internal voltage ``E0 exp(j delta)`` (complex, pu machine
+    base) of one device and its rotor position phasor."""
+    rot = np.cos(x[0]) + 1j * np.sin(x[0])
+    return c[COEFS.E0] * rot, rot
+
+
+@jit
+def derivatives(c, x, rot, v, efd, pm, dx):
+    """Fill ``dx`` (2,) for the rotor phasor ``rot`` (:func:`source`) and terminal voltage
+    ``v`` (complex pu); returns the torque Te (pu). ``efd`` is unused (no field winding)."""
+    e = c[COEFS.E0] * rot
+    i = (e - v) * complex(c[COEFS.yr], c[COEFS.yi])
+    te = (e * np.conj(i)).real
     w = x[1]
     dx[0] = OMEGA_B * w
-    dx[1] = ((pm - p["D"] * w) / (1.0 + p["speed_effects"] * w) - te) / (2.0 * p["H"])
+    dx[1] = ((pm - c[COEFS.D] * w) / (1.0 + c[COEFS.speed_effects] * w) - te) / (2.0 * c[COEFS.H])
     return te

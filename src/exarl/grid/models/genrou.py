@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param, quadratic_saturation, saturation
+from exarl.grid.models.base import Param, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import pack as _pack
 
 NAME = "GENROU"
 FAMILY = "generator"
@@ -59,6 +60,8 @@ PARAMS = (
     Param("ra", 0.0, "pu", "armature resistance (raw ZSORCE real part)", "nonnegative"),
     Param("speed_effects", 1.0, "-", "1: E'' = speed x flux and Tm = Pm/speed (PSS/E); 0: neither (ANDES)", "fraction"),
 )
+COEFS = coefficients("Td10", "Td20", "Tq10", "Tq20", "D", "Xd", "Xq", "Xd1", "Xq1", "Xl", "k1d", "k2d", "k3d",
+                     "k1q", "k2q", "k3q", "kq", "yr", "yi", "inv2h", "kw", "satA", "satB")
 
 
 def check(p):
@@ -75,21 +78,16 @@ def admittance(p):
 
 
 def prepare(p):
+    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
     xd, xq, xdp, xqp, xpp, xl = p["Xd"], p["Xq"], p["Xd1"], p["Xq1"], p["Xd2"], p["Xl"]
-    p["_k1d"], p["_k2d"], p["_k3d"] = (xpp - xl) / (xdp - xl), (xdp - xpp) / (xdp - xl), (xdp - xpp) / (xdp - xl) ** 2
-    p["_k1q"], p["_k2q"], p["_k3q"] = (xpp - xl) / (xqp - xl), (xqp - xpp) / (xqp - xl), (xqp - xpp) / (xqp - xl) ** 2
-    p["_kq"] = (xq - xl) / (xd - xl)
-    p["_y"] = admittance(p)
-    p["_inv2h"] = 0.5 / p["H"]
-    p["_kw"] = p["speed_effects"]
-    p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
-    p["_has_sat"] = bool(np.any(p["_satB"] > 0))
-
-
-def _sat(p, psid, psiq):
-    if not p["_has_sat"]:
-        return 0.0
-    return saturation(np.hypot(psid, psiq), p["_satA"], p["_satB"])
+    p["k1d"], p["k2d"], p["k3d"] = (xpp - xl) / (xdp - xl), (xdp - xpp) / (xdp - xl), (xdp - xpp) / (xdp - xl) ** 2
+    p["k1q"], p["k2q"], p["k3q"] = (xpp - xl) / (xqp - xl), (xqp - xpp) / (xqp - xl), (xqp - xpp) / (xqp - xl) ** 2
+    p["kq"] = (xq - xl) / (xd - xl)
+    y = admittance(p)
+    p["yr"], p["yi"] = y.real, y.imag
+    p["inv2h"] = 0.5 / p["H"]
+    p["kw"] = p["speed_effects"]
+    p["satA"], p["satB"] = quadratic_saturation(p["S10"], p["S12"])
 
 
 def init(p, v, s):
@@ -98,8 +96,8 @@ def init(p, v, s):
     ra, xq, xpp, xdp, xqp, xl, xd = p["ra"], p["Xq"], p["Xd2"], p["Xd1"], p["Xq1"], p["Xl"], p["Xd"]
     i = np.conj(s / v)
     epp = v + (ra + 1j * xpp) * i
-    se = _sat(p, np.abs(epp), 0.0)
-    delta = np.angle(epp * (1.0 + se * p["_kq"]) + 1j * (xq - xpp) * i)
+    se = saturation.py_func(np.abs(epp), p["satA"], p["satB"])
+    delta = np.angle(epp * (1.0 + se * p["kq"]) + 1j * (xq - xpp) * i)
     rot = np.exp(-1j * delta)
     ir, er = i * rot, epp * rot
     iq, id_ = ir.real, -ir.imag
@@ -113,32 +111,46 @@ def init(p, v, s):
     return np.stack([delta, np.zeros_like(delta), eqp, psikd, phi1, phi2]), efd, pm
 
 
-def source(p, x, work=None):
-    psid = x[2] * p["_k1d"] + x[3] * p["_k2d"]
-    psiq = x[4] * p["_k1q"] + x[5] * p["_k2q"]
-    rot = np.exp(1j * x[0])
-    if work is not None:
-        work["rot"] = rot
-    return (1.0 + p["_kw"] * x[1]) * (psid + 1j * psiq) * rot
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def derivatives(p, x, v, efd, pm, dx, work=None):
-    xd, xq, xdp, xqp, xl = p["Xd"], p["Xq"], p["Xd1"], p["Xq1"], p["Xl"]
-    delta, w, eqp, psikd, phi1, phi2 = x
-    psid = eqp * p["_k1d"] + psikd * p["_k2d"]
-    psiq = phi1 * p["_k1q"] + phi2 * p["_k2q"]
-    rot = work["rot"] if work is not None and "rot" in work else np.exp(1j * delta)
-    speed = 1.0 + p["_kw"] * w
-    ir = (speed * (psid + 1j * psiq) - v * np.conj(rot)) * p["_y"]
+@jit
+def _flux(c, x):
+    """``(psi''d, psi''q, 1 + k omega)`` of one device."""
+    psid = x[2] * c[COEFS.k1d] + x[3] * c[COEFS.k2d]
+    psiq = x[4] * c[COEFS.k1q] + x[5] * c[COEFS.k2q]
+    return psid, psiq, 1.0 + c[COEFS.kw] * x[1]
+
+
+@jit
+def source(c, x):
+    """``(E'', exp(j delta))``: internal voltage (complex, pu machine base, network frame)
+    of one device and its rotor position phasor."""
+    psid, psiq, speed = _flux(c, x)
+    rot = np.cos(x[0]) + 1j * np.sin(x[0])
+    return speed * (psid + 1j * psiq) * rot, rot
+
+
+@jit
+def derivatives(c, x, rot, v, efd, pm, dx):
+    """Fill ``dx`` (6,) for the rotor phasor ``rot`` (:func:`source`), terminal voltage ``v``
+    (complex pu), field voltage ``efd`` and mechanical power ``pm`` (pu); returns the
+    electrical torque Te (pu)."""
+    xd, xq, xdp, xqp, xl = c[COEFS.Xd], c[COEFS.Xq], c[COEFS.Xd1], c[COEFS.Xq1], c[COEFS.Xl]
+    w, eqp, psikd, phi1, phi2 = x[1], x[2], x[3], x[4], x[5]
+    psid, psiq, speed = _flux(c, x)
+    ir = (speed * (psid + 1j * psiq) - v * np.conj(rot)) * complex(c[COEFS.yr], c[COEFS.yi])
     iq, id_ = ir.real, -ir.imag
     te = psid * iq - psiq * id_
-    se = _sat(p, psid, psiq)
+    se = saturation(np.hypot(psid, psiq), c[COEFS.satA], c[COEFS.satB])
     kd = eqp - psikd - (xdp - xl) * id_
     kq = phi1 - phi2 - (xqp - xl) * iq
-    np.multiply(w, OMEGA_B, out=dx[0])
-    dx[1] = ((pm - p["D"] * w) / speed - te) * p["_inv2h"]
-    dx[2] = (efd - (eqp + (xd - xdp) * (id_ + p["_k3d"] * kd) + se * psid)) / p["Td10"]
-    dx[3] = kd / p["Td20"]
-    dx[4] = -(phi1 + (xq - xqp) * (iq + p["_k3q"] * kq) + se * psiq * p["_kq"]) / p["Tq10"]
-    dx[5] = kq / p["Tq20"]
+    dx[0] = w * OMEGA_B
+    dx[1] = ((pm - c[COEFS.D] * w) / speed - te) * c[COEFS.inv2h]
+    dx[2] = (efd - (eqp + (xd - xdp) * (id_ + c[COEFS.k3d] * kd) + se * psid)) / c[COEFS.Td10]
+    dx[3] = kd / c[COEFS.Td20]
+    dx[4] = -(phi1 + (xq - xqp) * (iq + c[COEFS.k3q] * kq) + se * psiq * c[COEFS.kq]) / c[COEFS.Tq10]
+    dx[5] = kq / c[COEFS.Tq20]
     return te

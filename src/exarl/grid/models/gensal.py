@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param, quadratic_saturation, saturation
+from exarl.grid.models.base import Param, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import pack as _pack
 
 NAME = "GENSAL"
 FAMILY = "generator"
@@ -46,6 +47,8 @@ PARAMS = (
     Param("S12", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
     Param("ra", 0.0, "pu", "armature resistance Ra (raw ZSORCE real part)", "nonnegative"),
 )
+COEFS = coefficients("Td10", "Td20", "Tq20", "D", "k1", "k2", "k3", "yr", "yi", "inv2h", "xpl", "xdp", "xqpp",
+                     "satA", "satB")
 
 
 def check(p):
@@ -64,25 +67,16 @@ def admittance(p):
 
 
 def prepare(p):
-    """Derived constants (stored in ``p`` under names starting with ``_``)."""
+    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
     xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
-    p["_k1"] = (xpp - xl) / (xp - xl)
-    p["_k2"] = (xp - xpp) / (xp - xl)
-    p["_k3"] = (xp - xpp) / (xp - xl) ** 2
-    p["_y"] = admittance(p)
-    p["_inv2h"] = 0.5 / p["H"]
-    p["_xpl"], p["_xdp"], p["_xqpp"] = xp - xl, xd - xp, xq - xpp
-    p["_has_d"] = bool(np.any(p["D"] != 0))
-    p["_satA"], p["_satB"] = quadratic_saturation(p["S10"], p["S12"])
-    p["_has_sat"] = bool(np.any(p["_satB"] > 0))
-
-
-def _sat(p, x):
-    if "_satA" not in p:
-        prepare(p)
-    if not p["_has_sat"]:
-        return 0.0
-    return saturation(x, p["_satA"], p["_satB"])
+    p["k1"] = (xpp - xl) / (xp - xl)
+    p["k2"] = (xp - xpp) / (xp - xl)
+    p["k3"] = (xp - xpp) / (xp - xl) ** 2
+    y = admittance(p)
+    p["yr"], p["yi"] = y.real, y.imag
+    p["inv2h"] = 0.5 / p["H"]
+    p["xpl"], p["xdp"], p["xqpp"] = xp - xl, xd - xp, xq - xpp
+    p["satA"], p["satB"] = quadratic_saturation(p["S10"], p["S12"])
 
 
 def init(p, v, s):
@@ -101,62 +95,48 @@ def init(p, v, s):
     psidpp, psiqpp = epp.real, epp.imag
     eqp = psidpp + id_ * (xp - xpp)
     psikd = eqp - (xp - xl) * id_
-    efd = eqp * (1.0 + _sat(p, eqp)) + (xd - xp) * id_
+    efd = eqp * (1.0 + saturation.py_func(eqp, p["satA"], p["satB"])) + (xd - xp) * id_
     pm = psidpp * iq - psiqpp * id_
     x = np.stack([delta, np.zeros_like(delta), eqp, psikd, psiqpp])
     return x, efd, pm
 
 
-def _rotation(delta):
-    """``exp(j delta)`` (n, B) complex, as cos + j sin (numpy's complex exp costs more)."""
-    rot = np.empty(delta.shape, complex)
-    np.cos(delta, out=rot.real)
-    np.sin(delta, out=rot.imag)
-    return rot
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def source(p, x, work=None):
-    """Internal voltage E'' (n, B) complex, network frame.
-
-    If ``work`` (a dict) is given, ``psi''d``, ``1 + omega``, the rotor-frame E'' (``er``)
-    and the rotation ``exp(j delta)`` are left in it for :func:`derivatives` on the same state.
-    """
-    psidpp = x[2] * p["_k1"] + x[3] * p["_k2"]
-    rot = _rotation(x[0])
+@jit
+def _rotor(c, x):
+    """``(psi''d, 1 + omega, E'' in the rotor frame)`` of one device."""
+    psidpp = x[2] * c[COEFS.k1] + x[3] * c[COEFS.k2]
     w1 = 1.0 + x[1]
-    er = w1 * (psidpp + 1j * x[4])
-    if work is not None:
-        work["psidpp"], work["w1"], work["er"], work["rot"] = psidpp, w1, er, rot
-    return er * rot
+    return psidpp, w1, w1 * (psidpp + 1j * x[4])
 
 
-def derivatives(p, x, v, efd, pm, dx, work=None):
-    """Fill ``dx`` (5, n, B) given terminal voltage ``v`` (n, B) complex; returns Te.
+@jit
+def source(c, x):
+    """``(E'', exp(j delta))``: internal voltage (complex, pu machine base, network frame)
+    of one device and its rotor position phasor."""
+    rot = np.cos(x[0]) + 1j * np.sin(x[0])
+    return _rotor(c, x)[2] * rot, rot
 
-    ``work`` may hold ``psidpp``, ``w1``, ``er`` and ``rot`` from :func:`source` on the same state.
-    """
-    if "_xpl" not in p:
-        prepare(p)
-    delta, w, eqp, psikd, psiqpp = x[0], x[1], x[2], x[3], x[4]   # (indexing beats unpacking)
-    if work is not None and "er" in work:
-        psidpp, w1, er, rot = work["psidpp"], work["w1"], work["er"], work["rot"]
-    else:
-        psidpp = eqp * p["_k1"] + psikd * p["_k2"]
-        w1 = 1.0 + w
-        er = w1 * (psidpp + 1j * psiqpp)
-        rot = _rotation(delta)
-    ir = (er - v * np.conj(rot)) * p["_y"]
+
+@jit
+def derivatives(c, x, rot, v, efd, pm, dx):
+    """Fill ``dx`` (5,) for the rotor phasor ``rot`` (:func:`source`), terminal voltage ``v``
+    (complex pu), field voltage ``efd`` and mechanical power ``pm`` (pu); returns the
+    electrical torque Te (pu)."""
+    w, eqp, psikd, psiqpp = x[1], x[2], x[3], x[4]
+    psidpp, w1, er = _rotor(c, x)
+    ir = (er - v * np.conj(rot)) * complex(c[COEFS.yr], c[COEFS.yi])
     iq, id_ = ir.real, -ir.imag
     te = psidpp * iq - psiqpp * id_
-    kd = eqp - psikd - p["_xpl"] * id_
-    ladifd = p["_xdp"] * (id_ + p["_k3"] * kd)
-    ladifd += eqp * (1.0 + _sat(p, eqp)) if p["_has_sat"] else eqp
-    np.multiply(w, OMEGA_B, out=dx[0])
-    acc = (pm - p["D"] * w if p["_has_d"] else pm) / w1      # D = 0: skip the damping term
-    acc -= te
-    np.multiply(acc, p["_inv2h"], out=dx[1])
-    np.subtract(efd, ladifd, out=dx[2])
-    dx[2] /= p["Td10"]
-    np.divide(kd, p["Td20"], out=dx[3])
-    np.divide(-psiqpp - p["_xqpp"] * iq, p["Tq20"], out=dx[4])
+    kd = eqp - psikd - c[COEFS.xpl] * id_
+    ladifd = c[COEFS.xdp] * (id_ + c[COEFS.k3] * kd) + eqp * (1.0 + saturation(eqp, c[COEFS.satA], c[COEFS.satB]))
+    dx[0] = w * OMEGA_B
+    dx[1] = ((pm - c[COEFS.D] * w) / w1 - te) * c[COEFS.inv2h]
+    dx[2] = (efd - ladifd) / c[COEFS.Td10]
+    dx[3] = kd / c[COEFS.Td20]
+    dx[4] = (-psiqpp - c[COEFS.xqpp] * iq) / c[COEFS.Tq20]
     return te

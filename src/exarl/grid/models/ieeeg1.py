@@ -26,5 +26,7 @@ def init(p, pm0, where=None):
     return wsieg1.init(p, pm0, where, unsupported=())
 
 
+COEFS = wsieg1.COEFS
+pack = wsieg1.pack
 pm = wsieg1.pm
 derivatives = wsieg1.derivatives

@@ -37,6 +37,9 @@ PARAMS = (
 )
 
 
+COEFS = exdc1.COEFS
+
+
 def _as_exdc1(p):
     if "TF1" not in p:
         p["TF1"] = p["TF"]
@@ -49,9 +52,6 @@ def init(p, efd0, vt0, where=None):
     return exdc1.init(_as_exdc1(p), efd0, vt0, where)
 
 
-def efd(p, x):
-    return x[3]
-
-
-def derivatives(p, x, vt, dx):
-    exdc1.derivatives(p, x, vt, dx)
+pack = exdc1.pack
+efd = exdc1.efd
+derivatives = exdc1.derivatives

@@ -17,7 +17,8 @@ import warnings
 
 import numpy as np
 
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import pack as _pack
 from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "IEESGO"
@@ -38,14 +39,7 @@ PARAMS = (
 )
 
 
-def _chain(p, x, omega):
-    f1 = lag_out(x[0], p["K1"] * omega, p["T1"])
-    y2 = f1 * p["T2"] / p["T3"] + x[1]
-    h = np.minimum(np.maximum(p["P0"] - y2, p["PMIN"]), p["PMAX"])
-    f3 = lag_out(x[2], h, p["T4"])
-    f4 = lag_out(x[3], p["K2"] * f3, p["T5"])
-    f5 = lag_out(x[4], p["K3"] * f4, p["T6"])
-    return f1, h, f3, f4, f5
+COEFS = coefficients("T1", "T2", "T3", "T4", "T5", "T6", "K1", "K2", "K3", "PMAX", "PMIN", "P0")
 
 
 def init(p, pm0, where=None):
@@ -61,17 +55,37 @@ def init(p, pm0, where=None):
     return np.stack([z, z, h0, k2 * h0, k3 * k2 * h0])
 
 
-def pm(p, x, omega=None):
-    if omega is None:
-        omega = np.zeros_like(x[0])
-    _, _, f3, f4, f5 = _chain(p, x, omega)
-    return (1.0 - p["K2"]) * f3 + (1.0 - p["K3"]) * f4 + f5
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def derivatives(p, x, omega, dx):
-    f1, h, f3, f4, _ = _chain(p, x, omega)
-    dx[0] = lag_rate(x[0], p["K1"] * omega, p["T1"])
-    dx[1] = (f1 * (1.0 - p["T2"] / p["T3"]) - x[1]) / p["T3"]
-    dx[2] = lag_rate(x[2], h, p["T4"])
-    dx[3] = lag_rate(x[3], p["K2"] * f3, p["T5"])
-    dx[4] = lag_rate(x[4], p["K3"] * f4, p["T6"])
+@jit
+def _chain(c, x, omega):
+    """Block outputs ``(f1, h, f3, f4, f5)`` of one device."""
+    f1 = lag_out(x[0], c[COEFS.K1] * omega, c[COEFS.T1])
+    y2 = f1 * c[COEFS.T2] / c[COEFS.T3] + x[1]
+    h = clip(c[COEFS.P0] - y2, c[COEFS.PMIN], c[COEFS.PMAX])
+    f3 = lag_out(x[2], h, c[COEFS.T4])
+    f4 = lag_out(x[3], c[COEFS.K2] * f3, c[COEFS.T5])
+    f5 = lag_out(x[4], c[COEFS.K3] * f4, c[COEFS.T6])
+    return f1, h, f3, f4, f5
+
+
+@jit
+def pm(c, x, omega):
+    """Mechanical power (pu machine base) of one device at speed deviation ``omega`` (pu)."""
+    _, _, f3, f4, f5 = _chain(c, x, omega)
+    return (1.0 - c[COEFS.K2]) * f3 + (1.0 - c[COEFS.K3]) * f4 + f5
+
+
+@jit
+def derivatives(c, x, omega, dx):
+    """Fill ``dx`` (5,) for speed deviation ``omega`` (pu) of one device."""
+    f1, h, f3, f4, _ = _chain(c, x, omega)
+    t3 = c[COEFS.T3]
+    dx[0] = lag_rate(x[0], c[COEFS.K1] * omega, c[COEFS.T1])
+    dx[1] = (f1 * (1.0 - c[COEFS.T2] / t3) - x[1]) / t3
+    dx[2] = lag_rate(x[2], h, c[COEFS.T4])
+    dx[3] = lag_rate(x[3], c[COEFS.K2] * f3, c[COEFS.T5])
+    dx[4] = lag_rate(x[4], c[COEFS.K3] * f4, c[COEFS.T6])

@@ -1,4 +1,4 @@
-"""First-order blocks shared by the governor models (not a model itself).
+"""First-order blocks shared by the governor models (not a model itself), for one device.
 
 ``lag_out(state, inp, T)``: the output of ``1/(1 + sT)`` -- the state, or the input when
 ``T = 0`` (algebraic). ``lag_rate(state, inp, T)``: its derivative (0 when ``T = 0``).
@@ -6,12 +6,14 @@
 
 from __future__ import annotations
 
-import numpy as np
+from exarl.grid.models.base import jit
 
 
+@jit
 def lag_out(state, inp, t):
-    return np.where(t > 0, state, inp)
+    return state if t > 0 else inp
 
 
+@jit
 def lag_rate(state, inp, t):
-    return np.where(t > 0, (inp - state) / np.where(t > 0, t, 1.0), 0.0)
+    return (inp - state) / t if t > 0 else 0.0

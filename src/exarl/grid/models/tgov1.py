@@ -17,7 +17,8 @@ import warnings
 
 import numpy as np
 
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import pack as _pack
 
 NAME = "TGOV1"
 FAMILY = "governor"
@@ -33,24 +34,35 @@ PARAMS = (
 )
 
 
+COEFS = coefficients("R", "T1", "VMAX", "VMIN", "T3", "Dt", "P0", "r")
+
+
 def init(p, pm0, where=None):
     for lim, cond in (("VMAX", pm0 > p["VMAX"]), ("VMIN", pm0 < p["VMIN"])):
         if np.any(cond):
             warnings.warn(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(cond[:, 0])]}: initial valve outside {lim}; {lim} moved to it", stacklevel=2)
             p[lim] = np.where(cond, pm0, p[lim])
     p["P0"] = pm0
-    p["_r"] = p["T2"] / p["T3"]
-    return np.stack([pm0, pm0 * (1.0 - p["_r"])])
+    p["r"] = p["T2"] / p["T3"]
+    return np.stack([pm0, pm0 * (1.0 - p["r"])])
 
 
-def pm(p, x, omega=None):
-    out = np.minimum(np.maximum(x[0], p["VMIN"]), p["VMAX"]) * p["_r"] + x[1]
-    return out if omega is None else out - p["Dt"] * omega
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def derivatives(p, x, omega, dx):
-    x1 = np.minimum(np.maximum(x[0], p["VMIN"]), p["VMAX"])
-    r = (p["P0"] - omega / p["R"] - x1) / p["T1"]
-    r[((x1 >= p["VMAX"]) & (r > 0)) | ((x1 <= p["VMIN"]) & (r < 0))] = 0.0
-    dx[0] = r
-    dx[1] = (x1 * (1.0 - p["_r"]) - x[1]) / p["T3"]
+@jit
+def pm(c, x, omega):
+    """Mechanical power (pu machine base) of one device at speed deviation ``omega`` (pu)."""
+    return clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX]) * c[COEFS.r] + x[1] - c[COEFS.Dt] * omega
+
+
+@jit
+def derivatives(c, x, omega, dx):
+    """Fill ``dx`` (2,) for speed deviation ``omega`` (pu) of one device."""
+    x1 = clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX])
+    r = (c[COEFS.P0] - omega / c[COEFS.R] - x1) / c[COEFS.T1]
+    held = (x1 >= c[COEFS.VMAX] and r > 0) or (x1 <= c[COEFS.VMIN] and r < 0)
+    dx[0] = 0.0 if held else r
+    dx[1] = (x1 * (1.0 - c[COEFS.r]) - x[1]) / c[COEFS.T3]

@@ -25,7 +25,9 @@ import warnings
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "WSIEG1"
 FAMILY = "governor"
@@ -64,23 +66,17 @@ PARAMS = (
 UNSUPPORTED = ("DB1", "ERR", "DB2", *(f"{nm}{k}" for k in range(1, 6) for nm in ("GV", "PGV")), "IBLOCK")
 
 
+COEFS = coefficients("K", "T1", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "T5", "T6", "T7", "K1", "K3", "K5", "K7",
+                     "P0", "t2t1")
+
+
 def _stage_k(p):
     return p["K1"] + p["K3"] + p["K5"] + p["K7"]
 
 
-def prepare(p):
-    """Python flags for the optional blocks and derived constants."""
-    for k in ("T1", "T4", "T5", "T6", "T7"):
-        on = p[k] > 0
-        p["_" + k] = "all" if on.all() else ("none" if not on.any() else "mixed")
-        p["_" + k + "s"] = np.where(on, p[k], 1.0)
-    p["_t2t1"] = np.where(p["T1"] > 0, p["T2"] / p["_T1s"], 0.0)
-    p["_k357"] = bool(np.any(p["K3"] != 0) or np.any(p["K5"] != 0) or np.any(p["K7"] != 0))
-
-
 def init(p, pm0, where=None, unsupported=UNSUPPORTED):
     """States for mechanical power ``pm0`` (n, 1); sets ``P0`` and may relax limits."""
-    prepare(p)
+    p["t2t1"] = np.where(p["T1"] > 0, p["T2"] / np.where(p["T1"] > 0, p["T1"], 1.0), 0.0)
     used = [(k, i) for k in unsupported if k in p for i in np.flatnonzero(p[k][:, 0] != 0)]
     if used:
         raise CaseError(f"{NAME}: unsupported features in use (deadband / gate table): "
@@ -99,58 +95,44 @@ def init(p, pm0, where=None, unsupported=UNSUPPORTED):
     return np.stack([z, gv0, gv0, gv0, gv0, gv0])
 
 
-def _lag(p, k, state, inp):
-    f = p["_" + k]
-    if f == "all":
-        return state
-    if f == "none":
-        return inp
-    return np.where(p[k] > 0, state, inp)
+def pack(p):
+    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
+    return _pack(p, COEFS)
 
 
-def _lag_chain(p, x):
-    gv = np.minimum(np.maximum(x[1], p["PMIN"]), p["PMAX"])
-    x4 = _lag(p, "T4", x[2], gv)
-    x5 = _lag(p, "T5", x[3], x4)
-    x6 = _lag(p, "T6", x[4], x5)
-    x7 = _lag(p, "T7", x[5], x6)
+@jit
+def _lag_chain(c, x):
+    """Gate position (limited) and the outputs of the four turbine stages, one device."""
+    gv = clip(x[1], c[COEFS.PMIN], c[COEFS.PMAX])
+    x4 = lag_out(x[2], gv, c[COEFS.T4])
+    x5 = lag_out(x[3], x4, c[COEFS.T5])
+    x6 = lag_out(x[4], x5, c[COEFS.T6])
+    x7 = lag_out(x[5], x6, c[COEFS.T7])
     return gv, x4, x5, x6, x7
 
 
-def pm(p, x, omega=None):
-    """Mechanical power (n, B), machine base (``omega`` unused: no turbine damping)."""
-    gv, x4, x5, x6, x7 = _lag_chain(p, x)
-    out = p["K1"] * x4
-    if p["_k357"]:
-        out = out + p["K3"] * x5 + p["K5"] * x6 + p["K7"] * x7
-    return out
+@jit
+def pm(c, x, omega):
+    """Mechanical power (pu machine base) of one device (``omega`` unused: no turbine damping)."""
+    _, x4, x5, x6, x7 = _lag_chain(c, x)
+    return c[COEFS.K1] * x4 + c[COEFS.K3] * x5 + c[COEFS.K5] * x6 + c[COEFS.K7] * x7
 
 
-def _dlag(p, k, dx_row, state, inp):
-    f = p["_" + k]
-    if f == "none":
-        dx_row[...] = 0.0
-    elif f == "all":
-        dx_row[...] = (inp - state) / p["_" + k + "s"]
+@jit
+def derivatives(c, x, omega, dx):
+    """Fill ``dx`` (6,) for speed deviation ``omega`` (pu) of one device."""
+    kw = c[COEFS.K] * omega
+    if c[COEFS.T1] > 0:
+        y = kw * c[COEFS.t2t1] + x[0]
+        dx[0] = (kw * (1.0 - c[COEFS.t2t1]) - x[0]) / c[COEFS.T1]
     else:
-        dx_row[...] = np.where(p[k] > 0, (inp - state) / p["_" + k + "s"], 0.0)
-
-
-def derivatives(p, x, omega, dx):
-    """Fill ``dx`` (6, n, B) for speed deviation ``omega`` (n, B)."""
-    kw = p["K"] * omega
-    if p["_T1"] == "none":
         y = kw
         dx[0] = 0.0
-    else:
-        y = np.where(p["T1"] > 0, kw * p["_t2t1"] + x[0], kw)
-        dx[0] = np.where(p["T1"] > 0, (kw * (1.0 - p["_t2t1"]) - x[0]) / p["_T1s"], 0.0)
-    gv, x4, x5, x6, _ = _lag_chain(p, x)
-    rate = dx[1]
-    np.minimum(np.maximum((p["P0"] - y - gv) / p["T3"], p["UC"]), p["UO"], out=rate)
-    np.minimum(rate, np.where(gv >= p["PMAX"], 0.0, np.inf), out=rate)      # non-windup: no opening
-    np.maximum(rate, np.where(gv <= p["PMIN"], 0.0, -np.inf), out=rate)     # at PMAX, no closing at PMIN
-    _dlag(p, "T4", dx[2], x[2], gv)
-    _dlag(p, "T5", dx[3], x[3], x4)
-    _dlag(p, "T6", dx[4], x[4], x5)
-    _dlag(p, "T7", dx[5], x[5], x6)
+    gv, x4, x5, x6, _ = _lag_chain(c, x)
+    rate = clip((c[COEFS.P0] - y - gv) / c[COEFS.T3], c[COEFS.UC], c[COEFS.UO])
+    rate = np.minimum(rate, 0.0) if gv >= c[COEFS.PMAX] else rate     # non-windup: no opening
+    dx[1] = np.maximum(rate, 0.0) if gv <= c[COEFS.PMIN] else rate    # at PMAX, no closing at PMIN
+    dx[2] = lag_rate(x[2], gv, c[COEFS.T4])
+    dx[3] = lag_rate(x[3], x4, c[COEFS.T5])
+    dx[4] = lag_rate(x[4], x5, c[COEFS.T6])
+    dx[5] = lag_rate(x[5], x6, c[COEFS.T7])

@@ -1,0 +1,356 @@
+"""Compiled time stepping of :class:`exarl.grid.simulator.Simulator`: one call integrates
+every scenario of the batch over a whole segment.
+
+The scenarios are independent, so the loop is *scenario-outer*: each scenario's steps run
+back to back on its own rows (a GPU port maps one scenario to one thread, with the same
+functions). One step is the modified-Euler (Heun) predictor-corrector of the simulator's
+docstring, for one scenario ``s``::
+
+    V0 = net(x);   f0 = f(x, V0);   xp = x + dt f0
+    V1 = net(xp);  f1 = f(xp, V1);  x  = x + dt/2 (f0 + f1)
+    motor relays and timers updated with |V1|;  V1 is the reported voltage at t + dt
+
+``net`` (:func:`_network`): generator sources to port voltages in one product
+``V = Z_g[t] E`` for the scenario's topology ``t``; the motors and shed loads are
+admittances ``Y(|V|)`` at the nonlinear buses, ``nl_iters`` passes each solving
+``(I + Z_nn diag(Y)) V_n = V_lin`` at the latest voltages. ``f`` (:func:`_rhs`): the model
+equations of :mod:`exarl.grid.models`, device by device.
+
+Arrays are scenario-major; the named tuples below say what each holds. Units: pu on the
+system base unless a model says machine base; times in s.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import namedtuple
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from exarl.grid.models import (exciter_derivatives, exciter_efd, generator_derivatives, generator_source,
+                               governor_derivatives, governor_pm, load_admittance, load_derivatives,
+                               load_update_discrete, load_voltage_terms, load_weights)
+from exarl.grid.models.base import magnitude
+from exarl.grid.network import solve_unit_plus_diag
+
+__all__ = ["Family", "Network", "System", "Batch", "Record", "work", "advance", "initial_solve", "motor_power"]
+
+OMEGA_B = 2.0 * np.pi * 60.0
+_TWO_PI = 2.0 * np.pi
+
+#: the step's helpers are inlined into the entry points (numba IR), so that passing the
+#: case's tuples of arrays around costs no reference counting
+jit = numba.njit(inline="always", error_model="numpy")
+
+#: One family's devices: ``kind`` (n,) model number (:func:`exarl.grid.models.kind`),
+#: ``dev`` (n,) owning generator (exciters, governors; else the device itself), ``off`` /
+#: ``ns`` (n,) first column and number of its states in ``x``, ``coef`` (n, n_c) rows.
+Family = namedtuple("Family", "kind dev off ns coef")
+#: Port-reduced network, per topology ``t``: ``zg`` (n_topo, n_port, n_gen) sources to
+#: ports, ``znn`` (n_topo, n_nl, n_nl) and ``zpn`` (n_topo, n_port, n_nl) nonlinear-bus
+#: injections to nonlinear buses and ports; port of each generator ``gport``, nonlinear bus
+#: ``nlport``, motor ``mport``; nonlinear bus of each motor ``m_nl`` and controlled bus
+#: ``ctrl_nl``; ``ys_ctrl`` (n_ctrl,) static admittance at the controlled buses;
+#: ``motor_ctrl`` (n_motor,) the controlled bus of each motor (-1: none); ``ygen`` (n_gen,)
+#: Norton admittances.
+Network = namedtuple("Network", "zg znn zpn gport nlport mport m_nl ctrl_nl ys_ctrl motor_ctrl ygen")
+#: The case: families ``gen``, ``exc``, ``gov``, ``mot``; ``efd0`` / ``pm0`` (n_gen,) the
+#: field voltage and mechanical power of machines without exciter / governor; ``net``;
+#: step ``dt``; ``nl_iters``; ``base_mva``.
+System = namedtuple("System", "gen exc gov mot efd0 pm0 net dt nl_iters base_mva")
+#: Per-scenario state, leading axis B: ``x`` (B, n_x), motor discrete variables ``d``
+#: (B, n_motor, n_d), reported port voltages ``v`` (B, n_port), nonlinear-bus solution
+#: ``vnl`` (B, n_nl), motor bus angle ``theta0`` (B, n_motor), ``online`` (B, n_ctrl)
+#: load fractions, ``diverged`` / ``diverged_at`` (B,), topology of the last step ``topo``,
+#: fault steps ``k_on`` / ``k_off`` and topology while faulted ``code`` (B,).
+Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k_on k_off code")
+#: Traces of one segment, (B, n_steps, .): port voltages ``v`` at ``rport``, generator
+#: ``omega`` (pu speed) and ``delta`` (rad), output ``pe`` (P + jQ), motor ``motor`` (MW + jMvar).
+Record = namedtuple("Record", "rport v omega delta pe motor")
+#: Scratch of one scenario.
+_Work = namedtuple("_Work", "e rot efd pm omega xp f0 f1 xprev vp vn vlin ynl iv aug w vt vm th0 fb vt_ok")
+
+
+def work(m: System, n_x: int) -> _Work:
+    """Scratch arrays of one scenario (reused by every scenario of a call)."""
+    ng, nm, nn, npt = len(m.gen.kind), len(m.mot.kind), len(m.net.nlport), m.net.zg.shape[1]
+    return _Work(np.zeros(ng, np.complex128), np.zeros(ng, np.complex128), np.zeros(ng), np.zeros(ng), np.zeros(ng), np.zeros(n_x),
+                 np.zeros(n_x), np.zeros(n_x), np.zeros(n_x), np.zeros(npt, np.complex128),
+                 np.zeros(nn, np.complex128), np.zeros(nn, np.complex128), np.zeros(nn, np.complex128),
+                 np.zeros(nn, np.complex128), np.zeros((nn, nn + 1), np.complex128), np.zeros((nm, 2)), np.zeros((nm, 3)), np.zeros(nm),
+                 np.zeros(nm), np.zeros(nm), np.zeros(1, np.bool_))
+
+
+@jit
+def _motor_terms(m, vn, wk):
+    """Each motor's |V| (``wk.vm``) and voltage terms (``wk.vt``) at nonlinear-bus voltages ``vn``."""
+    mo = m.mot
+    for j in range(len(mo.kind)):
+        v = magnitude(vn[m.net.m_nl[j]])
+        wk.vm[j] = v
+        wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2] = load_voltage_terms(mo.kind[j], mo.coef[j], v)
+
+
+@jit
+def _motor_weights(m, d, online, w):
+    """``w`` (n_motor, 2): each motor's admittance weights for discrete state ``d`` (n_motor, n_d)."""
+    mo, ctrl = m.mot, m.net.motor_ctrl
+    for j in range(len(mo.kind)):
+        fon = online[ctrl[j]] if ctrl[j] >= 0 else 1.0
+        w[j, 0], w[j, 1] = load_weights(mo.kind[j], mo.coef[j], d[j], fon)
+
+
+@jit
+def _nl_admittance(m, x, online, wk):
+    """``wk.ynl`` (n_nl,): motor admittances (at ``wk.vm``) plus the shed correction."""
+    mo, net = m.mot, m.net
+    wk.ynl[:] = 0.0
+    for j in range(len(mo.kind)):
+        vt = (wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2])
+        wk.ynl[net.m_nl[j]] += load_admittance(mo.kind[j], mo.coef[j], (wk.w[j, 0], wk.w[j, 1]), wk.vm[j],
+                                               x[mo.off[j] + 1], vt)
+    if _any_shed(online):
+        for c in range(len(net.ctrl_nl)):
+            wk.ynl[net.ctrl_nl[c]] += -(1.0 - online[c]) * net.ys_ctrl[c]
+
+
+@jit
+def _matvec_add(a, b, out, sign):
+    """``out += sign * a @ b`` (a (p, q), b (q,), out (p,) complex)."""
+    for i in range(a.shape[0]):
+        acc = 0j
+        for j in range(a.shape[1]):
+            acc += a[i, j] * b[j]
+        out[i] += sign * acc
+
+
+@jit
+def _copy(src, dst):
+    """``dst[:] = src`` (1-d, same length), without numba's overlap-checking temporary."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit
+def _any_shed(online):
+    for c in range(online.shape[0]):
+        if online[c] < 1.0:
+            return True
+    return False
+
+
+@jit
+def _network(m, t, x, online, iters, from_lin, wk):
+    """Port voltages ``wk.vp`` (n_port,) for state ``x`` in topology ``t`` and load fractions
+    ``online``; ``wk.vn`` holds the nonlinear-bus solution (in: the first guess, unless
+    ``from_lin``: then ``V_lin``; out: the solution)."""
+    net, g = m.net, m.gen
+    for i in range(len(g.kind)):
+        wk.e[i], wk.rot[i] = generator_source(g.kind[i], g.coef[i], x[g.off[i]:g.off[i] + g.ns[i]])
+    wk.vp[:] = 0.0
+    _matvec_add(net.zg[t], wk.e, wk.vp, 1.0)
+    n_mot, shed = len(m.mot.kind), _any_shed(online)
+    if len(net.nlport) == 0:
+        return
+    for i in range(len(net.nlport)):
+        wk.vlin[i] = wk.vp[net.nlport[i]]
+    if from_lin or (n_mot == 0 and not shed):
+        _copy(wk.vlin, wk.vn)
+    if n_mot == 0 and not shed:         # no nonlinear admittance: V_n = V_lin exactly
+        return
+    # without motors Y does not depend on V: one pass gives what every further one would
+    for it in range(iters if n_mot else 1):
+        if n_mot and not (it == 0 and wk.vt_ok[0]):
+            _motor_terms(m, wk.vn, wk)
+        _nl_admittance(m, x, online, wk)
+        solve_unit_plus_diag(net.znn[t], wk.ynl, wk.vlin, wk.aug, wk.vn)
+    wk.vt_ok[0] = False
+    for i in range(len(net.nlport)):
+        wk.iv[i] = wk.ynl[i] * wk.vn[i]
+    _matvec_add(net.zpn[t], wk.iv, wk.vp, -1.0)
+
+
+@jit
+def _rhs(m, x, d, fbus, wk, dx):
+    """Fill ``dx`` (n_x,) for state ``x`` at port voltages ``wk.vp`` and nonlinear-bus
+    voltages ``wk.vn`` (the motors' terminals); ``fbus`` (n_motor,) bus frequencies."""
+    gen, exc, gov, mo, gport = m.gen, m.exc, m.gov, m.mot, m.net.gport
+    for i in range(len(gen.kind)):
+        wk.omega[i] = x[gen.off[i] + 1]
+        wk.efd[i], wk.pm[i] = m.efd0[i], m.pm0[i]
+    for i in range(len(exc.kind)):
+        a, g = exc.off[i], exc.dev[i]
+        wk.efd[g] = exciter_efd(exc.kind[i], exc.coef[i], x[a:a + exc.ns[i]])
+        exciter_derivatives(exc.kind[i], exc.coef[i], x[a:a + exc.ns[i]], magnitude(wk.vp[gport[g]]),
+                            dx[a:a + exc.ns[i]])
+    for i in range(len(gov.kind)):
+        a, g = gov.off[i], gov.dev[i]
+        wk.pm[g] = governor_pm(gov.kind[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g])
+        governor_derivatives(gov.kind[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g], dx[a:a + gov.ns[i]])
+    for i in range(len(gen.kind)):
+        a = gen.off[i]
+        generator_derivatives(gen.kind[i], gen.coef[i], x[a:a + gen.ns[i]], wk.rot[i], wk.vp[gport[i]], wk.efd[i],
+                              wk.pm[i], dx[a:a + gen.ns[i]])
+    if len(mo.kind):
+        _motor_terms(m, wk.vn, wk)
+        wk.vt_ok[0] = True
+        for j in range(len(mo.kind)):
+            a = mo.off[j]
+            load_derivatives(mo.kind[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], wk.vm[j], fbus[j],
+                             dx[a:a + mo.ns[j]], (wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2]))
+
+
+@jit
+def _motor_angles(m, vp, th_ref, dt, th, fb):
+    """Motor bus angles ``th`` (rad) at port voltages ``vp`` and the bus frequencies ``fb``
+    (pu) from the change over one step against ``th_ref``."""
+    for j in range(len(m.mot.kind)):
+        v = vp[m.net.mport[j]]
+        th[j] = np.arctan2(v.imag, v.real)
+        dth = th[j] - th_ref[j]
+        if not np.abs(dth) <= np.pi:
+            dth -= _TWO_PI * np.rint(dth / _TWO_PI)      # wrap to [-pi, pi]
+        fb[j] = 1.0 + dth / (OMEGA_B * dt)
+
+
+@jit
+def _failed(x, v):
+    """A non-finite state or voltage, or |V| > 5 pu."""
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return True
+    for i in range(v.shape[0]):
+        if not v[i].real * v[i].real + v[i].imag * v[i].imag <= 25.0:
+            return True
+    return False
+
+
+@jit
+def _step(m, b, s, k, wk):
+    """One modified-Euler step of scenario ``s`` from step index ``k`` (module docstring)."""
+    x, d, online, dt, mo = b.x[s], b.d[s], b.online[s], m.dt, m.mot
+    t = b.code[s] if b.k_on[s] <= k < b.k_off[s] else 0
+    changed = t != b.topo[s]
+    b.topo[s] = t
+    _motor_weights(m, d, online, wk.w)
+    _network(m, t, x, online, m.nl_iters, False, wk)
+    _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
+    if changed:                          # a switching step: the angle jump is no frequency
+        for j in range(len(mo.kind)):
+            wk.fb[j] = x[mo.off[j] + 1]
+    _rhs(m, x, d, wk.fb, wk, wk.f0)
+    for i in range(x.shape[0]):
+        wk.xp[i] = wk.f0[i] * dt + x[i]
+    _network(m, t, wk.xp, online, m.nl_iters, False, wk)
+    _copy(wk.th0, b.theta0[s])
+    _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
+    _rhs(m, wk.xp, d, wk.fb, wk, wk.f1)
+    for i in range(x.shape[0]):
+        wk.xprev[i] = x[i]
+        x[i] = x[i] + (wk.f0[i] + wk.f1[i]) * (0.5 * dt)
+    for j in range(len(mo.kind)):
+        a = mo.off[j]
+        load_update_discrete(mo.kind[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], magnitude(wk.vp[m.net.mport[j]]), dt)
+    if _failed(x, wk.vp):                # flag and freeze: the last good state stays
+        b.diverged[s] = True
+        b.diverged_at[s] = (k + 1) * dt
+        _copy(wk.xprev, x)
+    else:
+        _copy(wk.vp, b.v[s])
+
+
+@jit
+def _motor_power(m, x, d, v, online, w, out):
+    """``out`` (n_motor,) complex: each motor's P + jQ (pu) at port voltages ``v``."""
+    mo = m.mot
+    _motor_weights(m, d, online, w)
+    for j in range(len(mo.kind)):
+        vm = magnitude(v[m.net.mport[j]])
+        vt = load_voltage_terms(mo.kind[j], mo.coef[j], vm)
+        y = load_admittance(mo.kind[j], mo.coef[j], (w[j, 0], w[j, 1]), vm, x[mo.off[j] + 1], vt)
+        out[j] = np.conj(y) * vm * vm
+
+
+@jit
+def _record(m, b, s, i, rec, wk):
+    """Row ``i`` of the traces of scenario ``s`` (state after the step)."""
+    x, v, g = b.x[s], b.v[s], m.gen
+    for r in range(len(rec.rport)):
+        rec.v[s, i, r] = v[rec.rport[r]]
+    for j in range(len(g.kind)):
+        a = g.off[j]
+        rec.omega[s, i, j] = 1.0 + x[a + 1]
+        rec.delta[s, i, j] = x[a]
+        vg = v[m.net.gport[j]]
+        cur = m.net.ygen[j] * (generator_source(g.kind[j], g.coef[j], x[a:a + g.ns[j]])[0] - vg)
+        rec.pe[s, i, j] = vg * np.conj(cur)
+    _motor_power(m, x, b.d[s], v, b.online[s], wk.w, rec.motor[s, i])
+    for j in range(len(m.mot.kind)):
+        rec.motor[s, i, j] *= m.base_mva
+
+
+def _sources_digest() -> str:
+    """SHA-256 of the sources compiled into the entry points: this module, the network
+    solve and every model."""
+    root = Path(__file__).parent
+    files = sorted([root / "kernel.py", root / "network.py", *(root / "models").glob("*.py")])
+    return hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()
+
+
+def _compile(digest: str):
+    """The entry points, compiled once and kept in numba's disk cache.
+
+    Numba keys a cached function on its own source file only, not on the functions it
+    calls; ``digest`` (:func:`_sources_digest`) is in each entry's closure, which numba
+    does hash into the key, so a change to any model recompiles. No reference counting
+    (``_nrt=False``): the arrays are the caller's and nothing is allocated.
+    """
+    entry = numba.njit(cache=True, error_model="numpy", _nrt=False)
+
+    @entry
+    def advance(m, b, k0, n_steps, rec, wk):
+        """Integrate every scenario of ``b`` over ``n_steps`` steps from step index ``k0``
+        (in place); diverged scenarios stay frozen. ``rec`` gets the traces if its arrays
+        have ``n_steps`` rows (zero rows: no recording); ``wk`` is :func:`work`."""
+        digest  # noqa: B018 (in the cache key)
+        record = rec.v.shape[1] == n_steps
+        for s in range(b.x.shape[0]):
+            _copy(b.vnl[s], wk.vn)
+            wk.vt_ok[0] = False
+            for i in range(n_steps):
+                if not b.diverged[s]:
+                    _step(m, b, s, k0 + i, wk)
+                if record:
+                    _record(m, b, s, i, rec, wk)
+            _copy(wk.vn, b.vnl[s])
+
+    @entry
+    def initial_solve(m, b, iters, wk):
+        """Port voltages ``b.v``, ``b.vnl`` and motor angles ``b.theta0`` of the initial
+        state in topology ``b.topo``, the nonlinear buses solved from ``V_lin`` in ``iters``
+        passes."""
+        digest  # noqa: B018
+        for s in range(b.x.shape[0]):
+            x, online = b.x[s], b.online[s]
+            _motor_weights(m, b.d[s], online, wk.w)
+            wk.vt_ok[0] = False
+            _network(m, b.topo[s], x, online, iters, True, wk)
+            _copy(wk.vp, b.v[s])
+            _copy(wk.vn, b.vnl[s])
+            for j in range(len(m.mot.kind)):
+                v = wk.vp[m.net.mport[j]]
+                b.theta0[s, j] = np.arctan2(v.imag, v.real)
+
+    @entry
+    def motor_power(m, b, wk, out):
+        """``out`` (B, n_motor) complex: every motor's P + jQ (pu) at the voltages ``b.v``."""
+        digest  # noqa: B018
+        for s in range(b.x.shape[0]):
+            _motor_power(m, b.x[s], b.d[s], b.v[s], b.online[s], wk.w, out[s])
+
+    return advance, initial_solve, motor_power
+
+
+advance, initial_solve, motor_power = _compile(_sources_digest())
