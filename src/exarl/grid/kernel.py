@@ -32,6 +32,7 @@ import numpy as np
 from exarl.grid.models import (exciter_derivatives, exciter_efd, generator_derivatives, generator_source,
                                governor_derivatives, governor_pm, load_admittance, load_derivatives,
                                load_update_discrete, load_voltage_terms, load_weights)
+from exarl.grid.models.base import jit_inline as jit
 from exarl.grid.models.base import magnitude
 from exarl.grid.network import solve_unit_plus_diag
 
@@ -40,9 +41,6 @@ __all__ = ["Family", "Network", "System", "Batch", "Record", "work", "advance", 
 OMEGA_B = 2.0 * np.pi * 60.0
 _TWO_PI = 2.0 * np.pi
 
-#: the step's helpers are inlined into the entry points (numba IR), so that passing the
-#: case's tuples of arrays around costs no reference counting
-jit = numba.njit(inline="always", error_model="numpy")
 
 #: One family's devices: ``kind`` (n,) model number (:func:`exarl.grid.models.kind`),
 #: ``dev`` (n,) owning generator (exciters, governors; else the device itself), ``off`` /

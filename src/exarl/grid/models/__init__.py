@@ -22,7 +22,7 @@ from __future__ import annotations
 from types import ModuleType
 
 from exarl.grid.models import acmtblu1, exdc1, gast, gencls, genrou, gensal, ieeeg1, ieeet1, ieesgo, tgov1, wsieg1
-from exarl.grid.models.base import jit
+from exarl.grid.models.base import jit_inline as jit
 
 GENERATORS: dict[str, ModuleType] = {m.NAME: m for m in (gencls, gensal, genrou)}
 EXCITERS: dict[str, ModuleType] = {m.NAME: m for m in (exdc1, ieeet1)}
