@@ -2,9 +2,9 @@
 in one run.
 
 Three measurements (8 s episodes, dt = 5 ms). The machine is shared and noisy: every figure
-is the median of ``--repeats`` timed runs after one untimed warm-up run (which also loads or
-compiles the kernel), both wall and CPU time are kept, and the comparisons are ratios of
-figures measured back to back.
+is the minimum (the least disturbed, as ``timeit``) of ``--repeats`` timed runs after one
+untimed warm-up run (which also loads or compiles the kernel), both wall and CPU time are
+kept, and the comparisons are ratios of figures measured back to back.
 
 * **Episodes/s vs batch** (1, 8, 64, 256, 1024) on ``ieee39_gridpack`` (GENSAL/EXDC1/WSIEG1
   + A/C motors), ``ieee39_rlgc_nomotor`` and ``ieee39_rlgc`` (GENROU/IEEET1/five governor
@@ -70,7 +70,7 @@ ANDES_XF = 1e-4                      # run_andes's default fault reactance (pu)
 
 
 def timed(fn, repeats: int) -> tuple[float, float]:
-    """Median (wall, CPU) seconds of ``repeats`` calls of ``fn`` after one warm-up call."""
+    """Minimum (wall, CPU) seconds of ``repeats`` calls of ``fn`` after one warm-up call."""
     fn()
     walls, cpus = [], []
     for _ in range(repeats):
@@ -78,7 +78,7 @@ def timed(fn, repeats: int) -> tuple[float, float]:
         fn()
         walls.append(time.perf_counter() - w0)
         cpus.append(time.process_time() - c0)
-    return statistics.median(walls), statistics.median(cpus)
+    return min(walls), min(cpus)
 
 
 def env_episodes(sim: Simulator, seed: int) -> None:
@@ -95,7 +95,7 @@ def env_episodes(sim: Simulator, seed: int) -> None:
 
 
 def measure(case_name: str, batch: int, repeats: int) -> dict:
-    """Wall and CPU time of one batch of env episodes (median of ``repeats``)."""
+    """Wall and CPU time of one batch of env episodes (best of ``repeats``)."""
     sim = Simulator(load_case(case_name), batch=batch, dt=DT)
     wall, cpu = timed(lambda: env_episodes(sim, seed=batch), repeats)
     return dict(wall_s=wall, cpu_s=cpu)
@@ -195,7 +195,7 @@ def write_results(rows: list[dict], andes: dict | None, repeats: int, previous: 
         w.writeheader()
         w.writerows(rows)
     has_prev = previous is not None
-    lines = [f"8 s episodes at dt = {DT * 1e3:g} ms, one core; median of {repeats} runs after a warm-up.",
+    lines = [f"8 s episodes at dt = {DT * 1e3:g} ms, one core; best of {repeats} runs after a warm-up.",
              "Batches mix faults at buses 4/15/21 of 0.05/0.08 s; shedding every 0.1 s as the env does.",
              f"*previous*: the simulator of commit {previous}, measured right after ours." if has_prev else "", "",
              "| case | batch | ms/episode | CPU ms/episode | episodes/s | scenario-steps/s |"
@@ -227,7 +227,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 8, 64, 256, 1024])
     ap.add_argument("--cases", nargs="+", default=["ieee39_gridpack", "ieee39_rlgc_nomotor", "ieee39_rlgc"])
-    ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure (median)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure (best of)")
     ap.add_argument("--andes-repeats", type=int, default=1)
     ap.add_argument("--no-andes", action="store_true", help="skip the ANDES comparison")
     ap.add_argument("--previous", default=PREVIOUS, help="commit of the implementation to compare with")

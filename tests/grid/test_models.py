@@ -202,7 +202,7 @@ def motor(v0=0.98):
 
 
 def motor_admittance(c, d, v, fm=1.0):
-    return acmtblu1.admittance(c, acmtblu1.weights(c, d, 1.0), v, fm, acmtblu1.voltage_terms(c, v))
+    return acmtblu1.admittance(c, acmtblu1.weights(c, d, 1.0), v, fm, acmtblu1.voltage_terms(c, v, d))
 
 
 def step_discrete(c, x, d, v, n=1):
@@ -222,14 +222,14 @@ def test_motor_initial_consumption_and_base():
     assert s.real == pytest.approx(215.0)
     assert s.imag == pytest.approx(215.0 * np.tan(np.arccos(0.98)))
     dx = np.zeros(4)
-    acmtblu1.derivatives(c, x, d, 0.98, 1.0, dx, acmtblu1.voltage_terms(c, 0.98))
+    acmtblu1.derivatives(c, x, d, 0.98, 1.0, dx, acmtblu1.voltage_terms(c, 0.98, d))
     assert np.abs(dx).max() < 1e-12
 
 
 def test_motor_running_curve_below_vbrk():
     c, x, d = motor()
     v = 0.7
-    pq = np.conj(acmtblu1.running_admittance(c, acmtblu1.voltage_terms(c, v), 1.0)) * v * v
+    pq = np.conj(acmtblu1.running_admittance(c, acmtblu1.voltage_terms(c, v, d), 1.0)) * v * v
     p0 = 1.0 - 0.0
     q0 = np.tan(np.arccos(0.98)) - 6.0 * (0.98 - 0.86) ** 2
     assert pq.real == pytest.approx(p0 + 12.0 * (0.86 - v) ** 3.2)
@@ -265,7 +265,7 @@ def test_motor_thermal_input_is_bounded_at_zero_voltage():
     """Stalled or running, the unit current tends to 0 with V (no GridPACK blow-up)."""
     c, x, d = motor()
     dx = np.zeros(4)
-    acmtblu1.derivatives(c, x, d, 1e-11, 1.0, dx, acmtblu1.voltage_terms(c, 1e-11))
+    acmtblu1.derivatives(c, x, d, 1e-11, 1.0, dx, acmtblu1.voltage_terms(c, 1e-11, d))
     assert dx[2] == pytest.approx(-x[2] / 15.0)
 
 
@@ -313,8 +313,8 @@ def test_dispatch_reaches_the_model(fam, name, m):
         m.derivatives(c, x, 0.01, dx_ref)
     else:
         d = np.ones(len(m.DISCRETE))
-        vt = m.voltage_terms(c, 0.9)
-        assert models.load_voltage_terms(k, c, 0.9) == vt
+        vt = m.voltage_terms(c, 0.9, d)
+        assert models.load_voltage_terms(k, c, 0.9, d) == vt
         models.load_derivatives(k, c, x, d, 0.9, 1.0, dx, vt)
         m.derivatives(c, x, d, 0.9, 1.0, dx_ref, vt)
     np.testing.assert_array_equal(dx, dx_ref)

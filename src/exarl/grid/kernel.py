@@ -82,13 +82,14 @@ def work(m: System, n_x: int) -> _Work:
 
 
 @jit
-def _motor_terms(m, vn, wk):
-    """Each motor's |V| (``wk.vm``) and voltage terms (``wk.vt``) at nonlinear-bus voltages ``vn``."""
+def _motor_terms(m, vn, d, wk):
+    """Each motor's |V| (``wk.vm``) and voltage terms (``wk.vt``) at nonlinear-bus voltages
+    ``vn``, discrete state ``d`` (n_motor, n_d)."""
     mo = m.mot
     for j in range(len(mo.kind)):
         v = magnitude(vn[m.net.m_nl[j]])
         wk.vm[j] = v
-        wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2] = load_voltage_terms(mo.kind[j], mo.coef[j], v)
+        wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2] = load_voltage_terms(mo.kind[j], mo.coef[j], v, d[j])
 
 
 @jit
@@ -140,9 +141,9 @@ def _any_shed(online):
 
 
 @jit
-def _network(m, t, x, online, iters, from_lin, wk):
-    """Port voltages ``wk.vp`` (n_port,) for state ``x`` in topology ``t`` and load fractions
-    ``online``; ``wk.vn`` holds the nonlinear-bus solution (in: the first guess, unless
+def _network(m, t, x, d, online, iters, from_lin, wk):
+    """Port voltages ``wk.vp`` (n_port,) for state ``x``, motor discrete state ``d`` in
+    topology ``t`` and load fractions ``online``; ``wk.vn`` holds the nonlinear-bus solution (in: the first guess, unless
     ``from_lin``: then ``V_lin``; out: the solution)."""
     net, g = m.net, m.gen
     for i in range(len(g.kind)):
@@ -161,7 +162,7 @@ def _network(m, t, x, online, iters, from_lin, wk):
     # without motors Y does not depend on V: one pass gives what every further one would
     for it in range(iters if n_mot else 1):
         if n_mot and not (it == 0 and wk.vt_ok[0]):
-            _motor_terms(m, wk.vn, wk)
+            _motor_terms(m, wk.vn, d, wk)
         _nl_admittance(m, x, online, wk)
         solve_unit_plus_diag(net.znn[t], wk.ynl, wk.vlin, wk.aug, wk.vn)
     wk.vt_ok[0] = False
@@ -192,7 +193,7 @@ def _rhs(m, x, d, fbus, wk, dx):
         generator_derivatives(gen.kind[i], gen.coef[i], x[a:a + gen.ns[i]], wk.rot[i], wk.vp[gport[i]], wk.efd[i],
                               wk.pm[i], dx[a:a + gen.ns[i]])
     if len(mo.kind):
-        _motor_terms(m, wk.vn, wk)
+        _motor_terms(m, wk.vn, d, wk)
         wk.vt_ok[0] = True
         for j in range(len(mo.kind)):
             a = mo.off[j]
@@ -233,7 +234,7 @@ def _step(m, b, s, k, wk):
     changed = t != b.topo[s]
     b.topo[s] = t
     _motor_weights(m, d, online, wk.w)
-    _network(m, t, x, online, m.nl_iters, False, wk)
+    _network(m, t, x, d, online, m.nl_iters, False, wk)
     _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
     if changed:                          # a switching step: the angle jump is no frequency
         for j in range(len(mo.kind)):
@@ -241,7 +242,7 @@ def _step(m, b, s, k, wk):
     _rhs(m, x, d, wk.fb, wk, wk.f0)
     for i in range(x.shape[0]):
         wk.xp[i] = wk.f0[i] * dt + x[i]
-    _network(m, t, wk.xp, online, m.nl_iters, False, wk)
+    _network(m, t, wk.xp, d, online, m.nl_iters, False, wk)
     _copy(wk.th0, b.theta0[s])
     _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
     _rhs(m, wk.xp, d, wk.fb, wk, wk.f1)
@@ -266,7 +267,7 @@ def _motor_power(m, x, d, v, online, w, out):
     _motor_weights(m, d, online, w)
     for j in range(len(mo.kind)):
         vm = magnitude(v[m.net.mport[j]])
-        vt = load_voltage_terms(mo.kind[j], mo.coef[j], vm)
+        vt = load_voltage_terms(mo.kind[j], mo.coef[j], vm, d[j])
         y = load_admittance(mo.kind[j], mo.coef[j], (w[j, 0], w[j, 1]), vm, x[mo.off[j] + 1], vt)
         out[j] = np.conj(y) * vm * vm
 
@@ -334,7 +335,7 @@ def _compile(digest: str):
             x, online = b.x[s], b.online[s]
             _motor_weights(m, b.d[s], online, wk.w)
             wk.vt_ok[0] = False
-            _network(m, b.topo[s], x, online, iters, True, wk)
+            _network(m, b.topo[s], x, b.d[s], online, iters, True, wk)
             _copy(wk.vp, b.v[s])
             _copy(wk.vn, b.vnl[s])
             for j in range(len(m.mot.kind)):

@@ -70,10 +70,6 @@ class PortNetwork:
             self._cache[key] = np.ascontiguousarray(z[self.ports])
         return self._cache[key]
 
-    def solve_full(self, current: np.ndarray) -> np.ndarray:
-        """All bus voltages for injections ``current`` (n_inj, B), pre-fault topology."""
-        return self._zcols @ current
-
 
 @jit
 def solve_unit_plus_diag(z, y, b, aug, x):

@@ -10,7 +10,7 @@ the model's position in the registry, :func:`kind`). Every module declares ``NAM
   ``derivatives(c, x, rot, v, efd, pm, dx) -> Te``;
 * exciter: ``efd(c, x)``, ``derivatives(c, x, vt, dx)``;
 * governor: ``pm(c, x, omega)``, ``derivatives(c, x, omega, dx)``;
-* load (dynamic): ``voltage_terms(c, v)``, ``weights(c, d, fonline)``,
+* load (dynamic): ``voltage_terms(c, v, d)``, ``weights(c, d, fonline)``,
   ``admittance(c, w, v, fm, vt)``, ``derivatives(c, x, d, v, fbus, dx, vt)``,
   ``update_discrete(c, x, d, v, dt)``.
 
@@ -100,8 +100,8 @@ def governor_derivatives(k, c, x, omega, dx):
 # loads: ACMTBLU1 is the only dynamic load model (k = 0)
 
 @jit
-def load_voltage_terms(k, c, v):
-    return acmtblu1.voltage_terms(c, v)
+def load_voltage_terms(k, c, v, d):
+    return acmtblu1.voltage_terms(c, v, d)
 
 
 @jit

@@ -174,9 +174,13 @@ def pack(p):
 
 
 @jit
-def voltage_terms(c, v):
+def voltage_terms(c, v, d):
     """The parts of the running admittance that depend on the voltage ``v`` (pu) alone:
-    ``(P0 + dP(v), Q0 + dQ(v), max(v, 1e-6)^2)``; see :func:`running_admittance`."""
+    ``(P0 + dP(v), Q0 + dQ(v), max(v, 1e-6)^2)``; see :func:`running_admittance`. With
+    both parts stalled (discrete state ``d``) or ``v`` below Vstall no unit is on its running
+    curve and the terms are not used: then ``(0, 0, 1)``, without the curve's powers."""
+    if (d[DISC.runA] < 0.5 and d[DISC.runB] < 0.5) or v < c[COEFS.Vstall_a]:
+        return 0.0, 0.0, 1.0
     dp, dq = running_curve(v, c[COEFS.Vbrk_a], c[COEFS.Kp1], c[COEFS.Np1], c[COEFS.Kq1], c[COEFS.Nq1],
                            c[COEFS.Kp2], c[COEFS.Np2], c[COEFS.Kq2], c[COEFS.Nq2])
     vs = np.maximum(v, 1e-6)

@@ -33,7 +33,7 @@ import numpy as np
 
 from exarl.grid.errors import CaseError
 
-__all__ = ["Param", "ModelData", "build_params", "quadratic_saturation", "saturation", "jit", "coefficients",
+__all__ = ["Param", "build_params", "quadratic_saturation", "saturation", "jit", "coefficients",
            "pack", "clip", "magnitude", "jit_inline"]
 
 
@@ -88,32 +88,6 @@ class Param:
     """One line saying what it is."""
     valid: str = "any"
     """Validity rule: one of ``any``, ``positive``, ``nonnegative``, ``fraction``."""
-
-
-@dataclass
-class ModelData:
-    """The devices of one model type in a case, as arrays.
-
-    Attributes
-    ----------
-    name : str
-        Model name (``"GENSAL"``).
-    bus : numpy.ndarray, shape (n,)
-        Bus numbers of the devices.
-    ids : list[str]
-        Device ids (generator or load id).
-    p : dict[str, numpy.ndarray]
-        Parameters, each of shape (n, 1).
-    """
-
-    name: str
-    bus: np.ndarray
-    ids: list[str]
-    p: dict[str, np.ndarray]
-
-    @property
-    def n(self) -> int:
-        return len(self.bus)
 
 
 def build_params(
