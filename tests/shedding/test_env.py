@@ -203,3 +203,13 @@ def test_gymnasium_wrapper_runs_one_episode_and_reports_the_shed():
         done = terminated or truncated
         steps += 1
     assert steps == 3 and truncated
+
+
+def test_deviation_observations_are_zero_at_the_operating_point():
+    env = LoadSheddingEnv(num_envs=2, t_end=1.5, observe_deviation=True)
+    obs = env.reset_to([Scenario(4, 1.0, 0.08), Scenario()])
+    np.testing.assert_allclose(obs, 0.0, atol=1e-12)
+    for _ in range(12):
+        obs, _, _ = env.step(np.zeros((2, 3)), np.ones(2, bool))
+    assert (obs[0, :4] < -0.05).all() and np.allclose(obs[1], 0.0, atol=1e-9)
+    assert env.observation_space.contains(obs[0])

@@ -9,7 +9,9 @@ so :class:`LoadSheddingEnv` is an exarl batched pool (``batched = True``);
 as ``exarl/IEEE39LoadShedding-v0`` (``gym.make`` after ``import exarl``).
 
 Observation (7·history,): |V| (pu) at 504, 507, 508, 518 and the remaining load fraction at
-504, 507, 518, sampled every ``sample_interval``, the last ``history`` samples, oldest first.
+504, 507, 518, sampled every ``sample_interval``, the last ``history`` samples, oldest first;
+with ``observe_deviation`` each sample minus the pre-fault operating point (0 before the
+fault: a network without biases then outputs exactly 0 there, whatever its weights).
 Action (3,): Box(-0.2, 0): minus the fraction of the initial load to shed now at each bus
 (values outside the box are clipped; NaN, inf or a wrong shape is an error).
 
@@ -129,6 +131,8 @@ class LoadSheddingEnv:
         after clearing (paper: 0.95 pu; a higher value trains a margin).
     min_shed : float
         Sheds at or below this fraction are ignored, as in HADREC (1 %).
+    observe_deviation : bool
+        Observe deviations from the operating point (V - V0, load fraction - 1) instead of values.
     record : bool
         Record every integration step's observed voltages (``self.sim.trace()``; evaluation).
     """
@@ -141,7 +145,7 @@ class LoadSheddingEnv:
                  control_interval: float = 0.1, sample_interval: float = 0.02, dt: float = 0.005,
                  c1: float = 260.0, c2: float = 150.0, c3: float = 3.0, prefault_penalty: float = 100.0,
                  unstable_penalty: float = 1000.0, hard_limit_v: float = 0.95, min_shed: float = 0.01,
-                 max_episode_steps: int | None = None, record: bool = False):
+                 observe_deviation: bool = False, max_episode_steps: int | None = None, record: bool = False):
         _check_numbers(num_envs=num_envs, history=history, fault_start=fault_start, t_end=t_end,
                        hard_limit_s=hard_limit_s, control_interval=control_interval, sample_interval=sample_interval,
                        dt=dt, c1=c1, c2=c2, c3=c3, prefault_penalty=prefault_penalty,
@@ -185,7 +189,11 @@ class LoadSheddingEnv:
         load_p = grid.load_power(np.abs(flow.v)).real[[grid.bus_index(b) for b in CONTROLLED]]
         self.initial_load_pu = load_p * grid.base_mva / 100.0
         """Initial load at the controlled buses (3,), pu on 100 MVA."""
-        self.observation_space = gym.spaces.Box(0.0, 5.0, (7 * history,), dtype=np.float64)
+        self.observe_deviation = bool(observe_deviation)
+        start = self.sim.observation()  # the simulator starts at the operating point
+        self._origin = np.concatenate([start["v"][0], start["load_fraction"][0]]) if observe_deviation else 0.0
+        low = -5.0 if observe_deviation else 0.0
+        self.observation_space = gym.spaces.Box(low, 5.0, (7 * history,), dtype=np.float64)
         self.action_space = gym.spaces.Box(-MAX_SHED, 0.0, (len(CONTROLLED),), dtype=np.float64)
         self.scenarios: list[Scenario] = []
         self._window = np.zeros((num_envs, history, 7))
@@ -256,9 +264,9 @@ class LoadSheddingEnv:
         done = unstable | obs["diverged"] | (self.steps >= self.max_steps)
         return self._window.reshape(self.num_envs, -1).copy(), reward, done
 
-    @staticmethod
-    def _sample(obs: dict) -> np.ndarray:
-        return np.concatenate([obs["v"], obs["load_fraction"]], axis=1)
+    def _sample(self, obs: dict) -> np.ndarray:
+        sample = np.concatenate([obs["v"], obs["load_fraction"]], axis=1)
+        return sample - self._origin
 
     def close(self) -> None:
         pass
