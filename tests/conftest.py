@@ -14,3 +14,7 @@ def cli_env():
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
     return env
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "grid: needs the IEEE 39-bus env (exarl.grid, exarl.shedding)")

@@ -132,3 +132,42 @@ def test_existing_run_is_not_overwritten(tmp_path, cli_env):
 def test_envs_lists_exarl_and_gymnasium_envs(cli_env):
     res = run(["envs"], cli_env)
     assert res.returncode == 0 and "exarl/Latency-v0" in res.stdout and "LunarLanderContinuous-v3" in res.stdout
+
+
+TINY = ["--set", "env.max_episode_steps=10", "--set", "agent.n_directions=1", "--set", "policy.kind=linear",
+        "--set", "train.checkpoint_every=1", "--set", "train.eval_every=0", "--set", "train.eval_episodes=1",
+        "--quiet"]
+
+
+def test_resume_falls_back_to_the_newest_readable_checkpoint_and_says_so(tmp_path, cli_env):
+    run_dir = tmp_path / "r"
+    assert run(["train", "--iterations", "3", "--out", str(run_dir)] + TINY, cli_env).returncode == 0
+    ckpts = run_dir / "checkpoints"
+    os.truncate(ckpts / "ckpt_000003.npz", 100)  # truncated: zipfile.BadZipFile
+    os.truncate(ckpts / "ckpt_000002.npz", 0)  # empty: EOFError
+    res = run(["train", "--resume", str(run_dir), "--iterations", "4", "--quiet"], cli_env)
+    assert res.returncode == 0, res.stderr
+    notes = [line for line in res.stderr.splitlines() if "resuming from" in line]
+    assert len(notes) == 1 and "ckpt_000001.npz" in notes[0], res.stderr
+    assert "ckpt_000003.npz: truncated" in notes[0] and "ckpt_000002.npz: empty" in notes[0]
+    rows = (run_dir / "metrics.csv").read_text().splitlines()[1:]
+    assert [int(float(r.split(",")[0])) for r in rows] == [1, 2, 3, 4]
+    for path in ckpts.glob("*.npz"):
+        os.truncate(path, 10)
+    res = run(["train", "--resume", str(run_dir), "--quiet"], cli_env)
+    assert res.returncode == 2 and "no usable checkpoint" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--set", "agent.step_size=1e308"], "theta non-finite"),
+    (["--env", "tests.helpers:FlakyEnv", "--set", "env.kwargs={bad_every=1}"], "every candidate returned NaN"),
+])
+def test_a_run_that_fails_on_its_first_iteration_leaves_nothing(tmp_path, cli_env, args, needle):
+    """Bad input only the first update can show: exit 2, one error line, the new run directory removed."""
+    res = run(["train", "--iterations", "2", "--quiet", "--set", "env.max_episode_steps=10"] + args, cli_env,
+              cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("exarl: error: ") and needle in last and "removed" in last
+    assert "Traceback" not in res.stderr
+    assert list(tmp_path.iterdir()) == []

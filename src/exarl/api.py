@@ -10,6 +10,7 @@ import numpy as np
 from exarl import noise
 from exarl.config import Config, EnvConfig, from_dict, load_config
 from exarl.envs import make_pool
+from exarl.errors import EnvError, RunDirError, cut
 from exarl.policies import ActionHead, make_policy
 from exarl.rollout import run_episodes
 from exarl.runs import RunDir, read_policy_file
@@ -38,12 +39,36 @@ class LoadedPolicy:
 
     def __init__(self, path: str | Path):
         theta, self.normalizer, self.meta = read_policy_file(path)
+        name = cut(path)
         spec = dict(self.meta["policy"])
         kind = spec.pop("kind")
-        self.head = ActionHead.from_spec(self.meta["action"])
-        self.policy = make_policy(kind, self.meta["obs_dim"], self.head.out_dim, **spec)
+        try:
+            self.head = ActionHead.from_spec(self.meta["action"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise RunDirError(f"{name}: corrupt metadata: action {cut(repr(self.meta['action']), 60)} ({err!r})") from None
+        try:
+            self.policy = make_policy(kind, self.meta["obs_dim"], self.head.out_dim, **spec)
+        except (KeyError, TypeError, ValueError) as err:
+            raise RunDirError(f"{name}: corrupt metadata: policy {cut(repr(self.meta['policy']), 60)} "
+                              f"({cut(str(err), 80)})") from None
+        if len(theta) != self.policy.n_params:
+            raise RunDirError(f"{name}: theta has {len(theta)} parameters, its {kind} policy needs "
+                              f"{self.policy.n_params}: a damaged or foreign policy file")
         self.theta = theta
         self._net = None
+
+    def check_env(self, pool, env_id: str, path: str | Path) -> None:
+        """EnvError unless ``pool``'s observations and actions are the ones this policy was trained on."""
+        obs, act = pool.observation_space, pool.action_space
+        trained = ActionHead.from_spec(self.meta["action"])
+        here = ActionHead(act, trained.squash)
+        same_actions = here.discrete == trained.discrete and here.out_dim == trained.out_dim
+        if obs.shape != (self.policy.obs_dim,) or not same_actions:
+            def kind(head):
+                return f"Discrete({head.out_dim})" if head.discrete else f"Box({head.out_dim})"
+            raise EnvError(f"{cut(path)} was trained on {cut(self.meta['env']['id'])} (observations of size "
+                           f"{self.policy.obs_dim}, actions {kind(trained)}); {cut(env_id)} has observations of "
+                           f"shape {obs.shape} and actions {kind(here)}")
 
     def reset(self) -> None:
         self._net = None
@@ -74,6 +99,7 @@ def evaluate_policy(path: str | Path, episodes: int = 10, seed: int = 0, batch: 
     pool = make_pool(env, min(batch, episodes))
     returns, lengths = [], []
     try:
+        policy.check_env(pool, env.id, path)
         for start in range(0, episodes, pool.num_envs):
             ids = range(start, min(start + pool.num_envs, episodes))
             net = policy.policy.bind(np.repeat(policy.theta[None], pool.num_envs, axis=0))

@@ -11,14 +11,28 @@ import json
 import sys
 from pathlib import Path
 
-from exarl.errors import ExarlError
+from exarl.errors import ExarlError, cut
 from exarl.threads import pin_blas_threads
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+MAX_MESSAGE = 500
+"""An error line longer than this is cut (its culprit comes first)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exarl's bad-input contract: one line ``exarl: error: ...``, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"exarl: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
+def _one_line(message: str) -> str:
+    """A message as one line of at most MAX_MESSAGE characters."""
+    return cut(" ".join(str(message).split()), MAX_MESSAGE)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="exarl", description="Parallel Augmented Random Search for simulations.")
+    parser = _Parser(prog="exarl", description="Parallel Augmented Random Search for simulations.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     train = sub.add_parser("train", help="train a policy; writes a run directory")
@@ -78,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_FAIL
     except ExarlError as err:
         if speak:
-            say(f"exarl: error: {err}")
+            say(f"exarl: error: {_one_line(err)}")
         code = EXIT_BAD_INPUT
     except KeyboardInterrupt:
         if speak:
@@ -133,15 +147,21 @@ def _train_config(args):
                        ("train.workflow", args.workflow)):
         if value is not None:
             overrides.append(f"{key}={json.dumps(value)}")
-    if args.resume:
+    from exarl.runs import RunDir
+
+    if args.resume is not None:
         if args.config or args.env or args.seed is not None or args.set or args.workflow:
             raise ConfigError("--resume continues a run with its own config; only --iterations (and -n) may change")
-        from exarl.runs import RunDir
-
+        if args.out is not None:
+            raise ConfigError("--resume continues in its own run directory: leave --out out")
+        if not args.resume.strip():
+            raise ConfigError("--resume '': name the run directory to continue")
         run_dir = RunDir.open(args.resume)
-        run_dir.latest_checkpoint()  # fail early on a run without a usable checkpoint
+        run_dir.latest_checkpoint()  # fail early on a run without a readable checkpoint
         return load_config(run_dir.path / "config.toml", overrides)
-    return load_config(args.config, overrides)
+    config = load_config(args.config, overrides)
+    RunDir.check_new(args.out)  # before the env is built: a bad --out fails first and makes nothing
+    return config
 
 
 def cmd_train(args) -> int:
@@ -173,9 +193,14 @@ def cmd_train(args) -> int:
     progress = TrainingProgress(config, enabled=not args.quiet)
     trainer = Trainer(config, workflow, on_iteration=progress.update)
     failed = True
+    resume = False
     try:
         if args.resume:
             run_dir = RunDir.open(args.resume)
+            resume = trainer.resume_checkpoint(run_dir)  # before anything is written
+            if resume.skipped:
+                print(f"exarl: resuming from {resume.path.name}, the newest usable checkpoint (passed over "
+                      f"{_one_line('; '.join(resume.skipped))})", file=sys.stderr)
             run_dir.save_config(config)
         else:
             run_dir = RunDir.create(args.out, config)
@@ -186,12 +211,16 @@ def cmd_train(args) -> int:
             announce_run_dir(run_dir.path)
         with progress:
             try:
-                run = trainer.train(run_dir, resume=bool(args.resume))
+                run = trainer.train(run_dir, resume=resume)
             except Exception as err:
                 from exarl.workflows.comm import WorkerError
 
                 if isinstance(err, WorkerError):
                     raise WorkerError(f"{err}; checkpoint kept: continue with exarl train --resume {run_dir.path}")
+                if isinstance(err, ExarlError) and not resume and not run_dir.checkpoints():
+                    gone = run_dir.discard()  # failed before its first checkpoint: nothing worth keeping
+                    what = f"{run_dir.path} removed" if gone else f"the files it wrote in {run_dir.path} removed"
+                    raise type(err)(f"{err} (nothing trained: {what})") from None
                 raise
         failed = False
     finally:
@@ -212,6 +241,9 @@ def cmd_train(args) -> int:
     return EXIT_OK
 
 
+MAX_EPISODES = 1_000_000
+
+
 def cmd_evaluate(args) -> int:
     import numpy as np
 
@@ -219,8 +251,10 @@ def cmd_evaluate(args) -> int:
     from exarl.config import EnvConfig
     from exarl.errors import ConfigError
 
-    if args.episodes < 1:
-        raise ConfigError(f"--episodes {args.episodes}: must be >= 1")
+    if not 1 <= args.episodes <= MAX_EPISODES:
+        raise ConfigError(f"--episodes {cut(args.episodes)}: must be in [1, {MAX_EPISODES:,}]")
+    if not 0 <= args.seed < 2**63:
+        raise ConfigError(f"--seed {cut(args.seed)}: must be in [0, 2**63)")
     if args.cases is not None:
         from exarl.shedding.report import evaluate_cases
 
@@ -228,7 +262,7 @@ def cmd_evaluate(args) -> int:
     if args.env_set or args.no_search:
         raise ConfigError("--set and --no-search go with --cases")
     env = None
-    if args.env:
+    if args.env is not None:
         env = EnvConfig(**{**LoadedPolicy(args.policy).meta["env"], "id": args.env, "kwargs": {}})
     returns, lengths = evaluate_policy(args.policy, args.episodes, args.seed, env=env)
     mean, std = float(np.mean(returns)), float(np.std(returns))
@@ -255,45 +289,151 @@ def cmd_plot(args) -> int:
     from exarl.errors import ConfigError
     from exarl.plots import learning_curve, learning_curve_bands, scaling_curve
 
-    if args.scaling:
+    if args.scaling is not None:
         if args.runs or args.band or args.recovery:
             raise ConfigError("--scaling CSV draws that file alone: no run directories, --band or --recovery")
-        print(scaling_curve(_readable(args.scaling), args.out or Path(args.scaling).with_suffix(".png")))
+        _check_scaling_table(args.scaling)
+        out = _png_out(args.out if args.out is not None else Path(args.scaling).with_suffix(".png"))
+        print(_drawn(lambda: scaling_curve(args.scaling, out), out))
         return EXIT_OK
     if not args.runs:
         raise ConfigError("plot: name at least one run directory (or --scaling CSV)")
-    if args.recovery:
+    if args.recovery is not None:
         if len(args.runs) != 1 or args.band:
             raise ConfigError("--recovery BUS:SECONDS takes one run directory")
         from exarl.shedding.report import plot_recovery
 
-        print(plot_recovery(args.runs[0], args.recovery, args.out))
+        _check_fault(args.recovery)
+        out = _png_out(args.out) if args.out is not None else None
+        print(_drawn(lambda: plot_recovery(args.runs[0], args.recovery, out), out))
         return EXIT_OK
+    for run in args.runs:
+        _check_plottable(run, band=args.band)
     draw = learning_curve_bands if args.band else learning_curve
-    out = args.out or (Path(args.runs[0]) / "learning_curve.png" if len(args.runs) == 1 else "learning_curves.png")
-    print(draw(args.runs, out))
+    out = args.out if args.out is not None else (
+        Path(args.runs[0]) / "learning_curve.png" if len(args.runs) == 1 else "learning_curves.png")
+    out = _png_out(out)
+    print(_drawn(lambda: draw(args.runs, out), out))
     return EXIT_OK
 
 
-def _readable(path: str) -> str:
+def _check_plottable(path: str, band: bool) -> None:
+    """RunDirError unless ``path`` is a run with at least one metrics row (one evaluation for --band)."""
+    from exarl.errors import RunDirError
+    from exarl.runs import RunDir
+
+    run = RunDir.open(path)
+    rows = run.metrics()
+    if not rows:
+        raise RunDirError(f"{cut(run.metrics_path)}: no iteration rows to plot (empty, damaged or a run not started)")
+    if band and not any(r.get("eval_return") is not None for r in rows):
+        raise RunDirError(f"--band: {cut(run.path)} has no evaluation rows (eval_return) to draw")
+
+
+def _png_out(path: str | Path) -> Path:
+    """``path`` if a figure can be written there: its directory exists, it is no directory, and
+    matplotlib knows its format (by the extension; none: PNG)."""
     from exarl.errors import ConfigError
 
+    out = Path(path)
+    name = cut(out)
+    if str(path).strip() == "":
+        raise ConfigError("--out '': name the figure file")
+    if out.is_dir():
+        raise ConfigError(f"--out {name}: is a directory (name the figure file)")
+    parent = out.absolute().parent
+    if not parent.is_dir():
+        raise ConfigError(f"--out {name}: no directory {cut(parent)}")
+    if out.suffix:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        formats = FigureCanvasAgg.get_supported_filetypes()
+        if out.suffix[1:].lower() not in formats:
+            raise ConfigError(f"--out {name}: unknown figure format '{cut(out.suffix, 20)}' "
+                              f"(one of {', '.join(sorted(formats))})")
+    return out
+
+
+def _drawn(draw, out: Path | None):
+    """``draw()``, a figure that cannot be written reported as one line."""
+    from exarl.errors import ConfigError
+
+    try:
+        return draw()
+    except OSError as err:
+        raise ConfigError(f"cannot write the figure {cut(out) if out else ''}: {err.strerror or err}") from None
+
+
+def _check_fault(spec: str) -> None:
+    """ConfigError unless ``spec`` is BUS:SECONDS, a bus number and a finite duration >= 0."""
+    import math
+
+    from exarl.errors import ConfigError
+
+    bus, sep, seconds = spec.partition(":")
+    try:
+        ok = sep and int(bus) >= 1 and math.isfinite(float(seconds)) and float(seconds) >= 0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ConfigError(f"--recovery {cut(repr(spec))}: expected BUS:SECONDS (a bus number and a fault "
+                          "duration >= 0 in seconds), e.g. 15:0.1")
+
+
+def _check_scaling_table(path: str) -> None:
+    """ConfigError naming the file, line and cell unless ``path`` is a CSV of (workflow, ranks,
+    speedup, kind) rows with ranks >= 1 and finite speed-ups."""
+    import csv
+    import math
+
+    from exarl.errors import ConfigError
+
+    name = cut(path)
+    if not Path(path).exists():
+        raise ConfigError(f"--scaling {name}: no such file")
     if not Path(path).is_file():
-        raise ConfigError(f"{path}: no such file")
-    return path
+        raise ConfigError(f"--scaling {name}: not a file")
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise ConfigError(f"--scaling {name}: not a readable CSV file ({cut(str(err), 80)})") from None
+    columns = ("workflow", "ranks", "speedup", "kind")
+    header = [c.strip() for c in rows[0]] if rows else []
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise ConfigError(f"--scaling {name}:1: no column {', '.join(missing)} (the header needs {', '.join(columns)})")
+    body = [(i, r) for i, r in enumerate(rows[1:], start=2) if r]
+    if not body:
+        raise ConfigError(f"--scaling {name}: no rows after the header")
+    at = {c: header.index(c) for c in columns}
+    for line, row in body:
+        if len(row) != len(header):
+            raise ConfigError(f"--scaling {name}:{line}: {len(row)} values for the {len(header)} columns")
+        ranks, speedup = row[at["ranks"]].strip(), row[at["speedup"]].strip()
+        try:
+            good = int(ranks) >= 1 and math.isfinite(float(speedup)) and float(speedup) > 0
+        except ValueError:
+            good = False
+        if not good:
+            raise ConfigError(f"--scaling {name}:{line}: ranks {cut(repr(ranks), 30)} must be an integer >= 1 "
+                              f"and speedup {cut(repr(speedup), 30)} a finite number > 0")
 
 
 def cmd_envs(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from exarl.envs import known_envs
+    from exarl.envs import CANNOT_RUN, known_envs
 
     table = Table(title="environments (any Gymnasium id, or module:Class, also works)")
-    table.add_column("id")
+    table.add_column("id", no_wrap=True)
+    table.add_column("runs here", no_wrap=True)
     table.add_column("what")
     for name, summary in known_envs():
-        table.add_row(name, summary)
+        summary, _, missing = summary.partition(CANNOT_RUN)
+        here = ("no (retired)" if "retired" in missing else f"no ({missing})") if missing else "yes"
+        table.add_row(name, here, summary, style="dim" if missing else None)
     Console().print(table)
     return EXIT_OK
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -17,10 +18,19 @@ from pathlib import Path
 from typing import Any
 
 from exarl.agents.ars import ENV_SEEDINGS
-from exarl.errors import ConfigError
+from exarl.errors import ConfigError, cut, shown
 
 
 INITS = ("zero", "random", "random-output0")
+
+INT64 = 2**63
+"""Every integer key lies in [-2**63, 2**63) (what TOML and numpy hold), seeds in [0, 2**63)."""
+MAX_SIZE = 1_000_000
+"""Upper bound of the counts that size arrays or env pools (directions, episodes, batch)."""
+MAX_POOL = 100_000
+"""Upper bound of the env copies one process steps together: (train.batch or 2N) x episodes."""
+MAX_HIDDEN_WEIGHTS = 100_000_000
+"""Upper bound of the weights between hidden layers (8 bytes each, per candidate)."""
 
 
 @dataclass
@@ -130,14 +140,26 @@ class Config:
         from exarl.policies import SQUASHES  # imports gymnasium: not at import time
 
         a, t, p = self.agent, self.train, self.policy
+        problems = self._number_problems()
+        if problems:  # NaN, inf or out-of-range integers: the range checks below would mislead
+            raise ConfigError("; ".join(problems))
+        pool = (t.batch or 2 * a.n_directions) * a.episodes_per_candidate
+        hidden_weights = sum(x * y for x, y in zip(p.hidden, p.hidden[1:])) if p.kind != "linear" else 0
         problems = [
             (a.n_directions < 1, "agent.n_directions must be >= 1"),
+            (a.n_directions > MAX_SIZE, f"agent.n_directions = {a.n_directions} must be <= {MAX_SIZE:,}"),
             (not 1 <= a.top_directions <= a.n_directions,
              f"agent.top_directions = {a.top_directions} must be in [1, n_directions = {a.n_directions}]"),
             (a.step_size <= 0, f"agent.step_size = {a.step_size} must be > 0"),
             (a.noise <= 0, f"agent.noise = {a.noise} must be > 0"),
             (not 0 < a.decay <= 1, f"agent.decay = {a.decay} must be in (0, 1]"),
             (a.episodes_per_candidate < 1, "agent.episodes_per_candidate must be >= 1"),
+            (a.episodes_per_candidate > MAX_SIZE,
+             f"agent.episodes_per_candidate = {a.episodes_per_candidate} must be <= {MAX_SIZE:,}"),
+            (pool > MAX_POOL and a.n_directions <= MAX_SIZE and a.episodes_per_candidate <= MAX_SIZE
+             and t.batch <= MAX_SIZE,
+             f"(train.batch or 2 x agent.n_directions) x agent.episodes_per_candidate = {pool:,} env copies in "
+             f"one process: at most {MAX_POOL:,} (set train.batch to step fewer candidates together)"),
             (a.init not in INITS, f"agent.init = {a.init!r} must be one of {', '.join(INITS)}"),
             (a.env_seeds not in ENV_SEEDINGS,
              f"agent.env_seeds = {a.env_seeds!r} must be one of {', '.join(ENV_SEEDINGS)}"),
@@ -145,28 +167,52 @@ class Config:
             (p.squash not in SQUASHES, f"policy.squash = {p.squash!r} must be one of {', '.join(SQUASHES)}"),
             (p.activation not in ("tanh", "relu"), f"policy.activation = {p.activation!r} must be tanh or relu"),
             (p.kind in ("mlp", "lstm") and (not p.hidden or min(p.hidden) < 1),
-             f"policy.hidden = {p.hidden} must be a non-empty list of positive sizes"),
+             f"policy.hidden = {shown(p.hidden)} must be a non-empty list of positive sizes"),
+            (p.kind in ("mlp", "lstm") and hidden_weights > MAX_HIDDEN_WEIGHTS,
+             f"policy.hidden = {shown(p.hidden)} has {hidden_weights:,} weights between hidden layers: "
+             f"at most {MAX_HIDDEN_WEIGHTS:,}"),
             (t.iterations < 0, "train.iterations must be >= 0"),
+            (t.seed < 0, f"train.seed = {t.seed} must be >= 0"),
             (t.max_env_steps < 0, "train.max_env_steps must be >= 0"),
             (t.eval_every < 0, "train.eval_every must be >= 0"),
             (t.eval_episodes < 1, "train.eval_episodes must be >= 1"),
+            (t.eval_episodes > MAX_SIZE, f"train.eval_episodes = {t.eval_episodes} must be <= {MAX_SIZE:,}"),
             (t.checkpoint_every < 1, "train.checkpoint_every must be >= 1"),
             (t.keep_checkpoints < 1, "train.keep_checkpoints must be >= 1"),
             (t.batch < 0, "train.batch must be >= 0"),
+            (t.batch > MAX_SIZE, f"train.batch = {t.batch} must be <= {MAX_SIZE:,}"),
             (t.workflow not in ("sync", "async", "rma"), f"train.workflow = {t.workflow!r} must be sync, async or rma"),
             (t.procs_per_env < 1, f"train.procs_per_env = {t.procs_per_env} must be >= 1"),
+            (t.procs_per_env > MAX_SIZE, f"train.procs_per_env = {t.procs_per_env} must be <= {MAX_SIZE:,}"),
             (t.max_staleness < 0, f"train.max_staleness = {t.max_staleness} must be >= 0"),
             (t.max_staleness > 0 and t.workflow == "sync",
              f"train.max_staleness = {t.max_staleness} needs workflow async or rma (sync is exact)"),
             (t.task_size < 0, f"train.task_size = {t.task_size} must be >= 0"),
+            (t.task_size > MAX_SIZE, f"train.task_size = {t.task_size} must be <= {MAX_SIZE:,}"),
             (t.task_timeout_s < 0, f"train.task_timeout_s = {t.task_timeout_s} must be >= 0"),
             (t.blas_threads < 0, f"train.blas_threads = {t.blas_threads} must be >= 0"),
+            (t.blas_threads > 1024, f"train.blas_threads = {t.blas_threads} must be <= 1024"),
             (self.env.max_episode_steps < 0, "env.max_episode_steps must be >= 0"),
         ]
         bad = [msg for failed, msg in problems if failed]
         if bad:
             raise ConfigError("; ".join(bad))
         return self
+
+    def _number_problems(self) -> list[str]:
+        """Every float key finite, every integer key an int64 (seeds and counts never wrap)."""
+        problems = []
+        for section in SECTIONS:
+            values = getattr(self, section)
+            for f in dataclasses.fields(values):
+                value, key = getattr(values, f.name), f"{section}.{f.name}"
+                if isinstance(value, float) and not math.isfinite(value):
+                    problems.append(f"{key} = {value} must be a finite number")
+                elif isinstance(value, int) and not isinstance(value, bool) and not -INT64 <= value < INT64:
+                    problems.append(f"{key} = {shown(value, 40)} is out of range (|value| < 2**63)")
+                elif isinstance(value, list) and any(isinstance(v, int) and not -INT64 <= v < INT64 for v in value):
+                    problems.append(f"{key} = {shown(value, 40)}: a size is out of range (|value| < 2**63)")
+        return problems
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return dataclasses.asdict(self)
@@ -201,6 +247,8 @@ def _toml_value(value: Any) -> str:
 
 
 def _suggest(word: str, choices) -> str:
+    if len(word) > 100:  # no valid key is that long
+        return ""
     close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
@@ -220,8 +268,17 @@ def _coerce(key: str, value: Any, annotation: Any) -> Any:
         return value
     elif origin is float and isinstance(value, float):
         return value
-    name = getattr(annotation, "__name__", str(annotation))
-    raise ConfigError(f"{key} = {value!r}: expected {name}, got {type(value).__name__}")
+    if origin is list:
+        (item,) = typing.get_args(annotation) or (Any,)
+        name = f"a list of {getattr(item, '__name__', item)}"
+        if isinstance(value, list):
+            wrong = next(v for v in value if not isinstance(v, item) or isinstance(v, bool))
+            raise ConfigError(f"{key} = {shown(value)}: expected {name}, got an item {shown(wrong, 30)} "
+                              f"({type(wrong).__name__})")
+    else:
+        name = {"dict": "a table", "str": "a string", "bool": "true or false"}.get(
+            getattr(annotation, "__name__", ""), getattr(annotation, "__name__", str(annotation)))
+    raise ConfigError(f"{key} = {shown(value)}: expected {name}, got {type(value).__name__}")
 
 
 def _resolve_key(key: str) -> tuple[str, str]:
@@ -229,9 +286,9 @@ def _resolve_key(key: str) -> tuple[str, str]:
     if "." in key:
         section, name = key.split(".", 1)
         if section not in SECTIONS:
-            raise ConfigError(f"unknown config section '{section}' in '{key}'{_suggest(section, SECTIONS)}")
+            raise ConfigError(f"unknown config section '{cut(section, 40)}' in '{cut(key)}'{_suggest(section, SECTIONS)}")
         if name not in _fields(section):
-            raise ConfigError(f"unknown config key '{key}'{_suggest(name, _fields(section))}")
+            raise ConfigError(f"unknown config key '{cut(key)}'{_suggest(name, _fields(section))}")
         return section, name
     owners = [s for s in SECTIONS if key in _fields(s)]
     if len(owners) == 1:
@@ -239,7 +296,7 @@ def _resolve_key(key: str) -> tuple[str, str]:
     every = [f"{s}.{n}" for s in SECTIONS for n in _fields(s)]
     if owners:
         raise ConfigError(f"config key '{key}' is ambiguous: use one of {', '.join(f'{s}.{key}' for s in owners)}")
-    raise ConfigError(f"unknown config key '{key}'{_suggest(key, every + [n for s in SECTIONS for n in _fields(s)])}")
+    raise ConfigError(f"unknown config key '{cut(key)}'{_suggest(key, every + [n for s in SECTIONS for n in _fields(s)])}")
 
 
 def _parse_value(text: str) -> Any:
@@ -255,9 +312,14 @@ def from_dict(data: dict[str, Any], source: str = "config") -> Config:
     config = Config()
     for section, values in data.items():
         if section not in SECTIONS:
-            raise ConfigError(f"{source}: unknown section [{section}]{_suggest(section, SECTIONS)}")
+            owners = [s for s in SECTIONS if section in _fields(s)]
+            if owners and not isinstance(values, dict):
+                raise ConfigError(f"{source}: key '{section}' is outside a section: put it under "
+                                  + " or ".join(f"[{s}]" for s in owners))
+            raise ConfigError(f"{source}: unknown section [{cut(section, 40)}]{_suggest(section, SECTIONS)}")
         if not isinstance(values, dict):
-            raise ConfigError(f"{source}: [{section}] must be a table")
+            what = "an array of tables ([[...]])" if isinstance(values, list) else shown(values, 40)
+            raise ConfigError(f"{source}: [{section}] must be a table, got {what}")
         for key, value in values.items():
             set_value(config, f"{section}.{key}", value, source)
     return config
@@ -283,20 +345,37 @@ def load_config(path: str | Path | None = None, overrides: list[str] = ()) -> Co
     source = "defaults"
     if path is not None:
         path = Path(path)
-        source = str(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"config file not found: {path}") from None
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"{path}: invalid TOML: {err}") from None
+        source = cut(path)
+        data = _read_toml(path)
     config = from_dict(data, source)
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep:
-            raise ConfigError(f"--set {item!r}: expected key=value")
+            raise ConfigError(f"--set {shown(item)}: expected key=value")
         set_value(config, key.strip(), _parse_value(text.strip()))
     return config.validate()
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    """The tables of a TOML config file; ConfigError naming the file for anything else."""
+    name = cut(path)
+    if not path.exists():
+        raise ConfigError(f"config file not found: {name}")
+    if path.is_dir():
+        raise ConfigError(f"{name}: is a directory, not a config file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{name}: not a TOML config file (not UTF-8 text: byte {err.start})") from None
+    except OSError as err:
+        raise ConfigError(f"{name}: cannot read it: {err.strerror or err}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{name}: invalid TOML: {err}") from None
+    if not data:
+        raise ConfigError(f"{name}: no settings in it (empty config; leave the file out to use the defaults)")
+    return data
 
 
 def field_docs() -> dict[str, list[tuple[str, Any, str]]]:

@@ -19,16 +19,18 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import time
-from dataclasses import dataclass
+import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from exarl.agents.ars import ARSState
 from exarl.config import Config, load_config
-from exarl.errors import ConfigError, RunDirError
+from exarl.errors import ConfigError, RunDirError, cut
 from exarl.normalizer import ObsNormalizer, RunningStats
 
 METRICS = [
@@ -58,6 +60,13 @@ def _atomic_write(path: Path, data: bytes) -> None:
 class Checkpoint:
     state: ARSState
     wall_time_s: float
+    path: Path | None = None
+    skipped: list[str] = field(default_factory=list)
+    """Newer checkpoints passed over on the way to this one, each as 'NAME: why'."""
+
+
+UNREADABLE = (OSError, EOFError, KeyError, ValueError, TypeError, IndexError, zipfile.BadZipFile)
+"""What reading a damaged .npz raises (truncated: BadZipFile; empty: EOFError; a directory: OSError)."""
 
 
 class RunDir:
@@ -65,6 +74,8 @@ class RunDir:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        self._made: list[Path] = []  # what create() made, for discard()
+        self._made_files: list[Path] = []
 
     @property
     def metrics_path(self) -> Path:
@@ -82,9 +93,37 @@ class RunDir:
     def checkpoint_dir(self) -> Path:
         return self.path / "checkpoints"
 
+    @staticmethod
+    def check_new(path: str | Path | None) -> None:
+        """RunDirError unless a new run directory can be made at ``path`` (None: under runs/);
+        creates nothing."""
+        if path is None:
+            return
+        if str(path).strip() == "":
+            raise RunDirError("--out '': name a run directory (or leave --out out for a new one under runs/)")
+        path = Path(path)
+        name = cut(path)
+        if any(len(os.fsencode(part)) > 255 for part in path.absolute().parts):
+            raise RunDirError(f"--out {name}: a path component is longer than 255 bytes")
+        try:
+            if path.exists() and not path.is_dir():
+                raise RunDirError(f"--out {name}: exists and is not a directory")
+            if path.is_dir() and ((path / "metrics.csv").exists() or (path / "checkpoints").exists()):
+                raise ConfigError(f"{name} already holds a run: use --resume {name} or another --out")
+            for parent in path.absolute().parents:
+                if parent.exists():
+                    if not parent.is_dir():
+                        raise RunDirError(f"--out {name}: {cut(parent)} is not a directory")
+                    if not os.access(parent, os.W_OK | os.X_OK):
+                        raise RunDirError(f"--out {name}: cannot create it in {cut(parent)} (permission denied)")
+                    break
+        except OSError as err:
+            raise RunDirError(f"--out {name}: {err.strerror or err}") from None
+
     @classmethod
     def create(cls, path: str | Path | None, config: Config) -> RunDir:
         """A new run directory (``runs/<env>-<time>`` when no path is given)."""
+        cls.check_new(path)
         if path is None:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             name = config.env.id.replace("/", "_").replace(":", "_")
@@ -95,22 +134,49 @@ class RunDir:
                 n += 1
         run = cls(path)
         if run.metrics_path.exists() or run.checkpoint_dir.exists():
-            raise ConfigError(f"{run.path} already holds a run: use --resume {run.path} or another --out")
-        run.path.mkdir(parents=True, exist_ok=True)
-        run.save_config(config)
-        _atomic_write(run.metrics_path, (",".join(METRICS) + "\n").encode())
+            raise ConfigError(f"{cut(run.path)} already holds a run: use --resume {cut(run.path)} or another --out")
+        run._made = [p for p in [run.path, *run.path.parents] if not p.exists()]
+        run._made_files = [run.path / name for name in ("config.toml", "metrics.csv", "timing.csv")
+                           if not (run.path / name).exists()]
+        try:
+            run.path.mkdir(parents=True, exist_ok=True)
+            run.save_config(config)
+            _atomic_write(run.metrics_path, (",".join(METRICS) + "\n").encode())
+        except OSError as err:
+            run.discard()
+            raise RunDirError(f"cannot create the run directory {cut(run.path)}: {err.strerror or err}") from None
         return run
+
+    def discard(self) -> bool:
+        """Remove what :meth:`create` made (a run that failed before its first checkpoint):
+        its own files, then the directories it made if they are empty; whether the run
+        directory itself is gone."""
+        for path in self._made_files + [self.path / ".config.toml.tmp", self.path / ".metrics.csv.tmp"]:
+            if path.is_file():
+                path.unlink()
+        for directory in self._made:
+            try:
+                directory.rmdir()
+            except OSError:
+                break
+        self._made, self._made_files = [], []
+        return not self.path.exists()
 
     def save_config(self, config: Config) -> None:
         _atomic_write(self.path / "config.toml", config.to_toml().encode())
 
     @classmethod
     def open(cls, path: str | Path) -> RunDir:
+        if str(path).strip() == "":
+            raise RunDirError("'' is not a run directory: name one")
         run = cls(path)
+        name = cut(run.path)
+        if not run.path.exists():
+            raise RunDirError(f"run directory not found: {name}")
         if not run.path.is_dir():
-            raise RunDirError(f"run directory not found: {run.path}")
+            raise RunDirError(f"{name} is not a run directory (it is a file)")
         if not (run.path / "config.toml").is_file():
-            raise RunDirError(f"{run.path} is not a run directory (no config.toml)")
+            raise RunDirError(f"{name} is not a run directory (no config.toml)")
         return run
 
     def config(self) -> Config:
@@ -144,37 +210,43 @@ class RunDir:
     def metrics(self) -> list[dict[str, float | None]]:
         """Rows of metrics.csv as floats (None for empty cells); malformed rows are skipped."""
         if not self.metrics_path.is_file():
-            raise RunDirError(f"{self.path}: no metrics.csv")
+            raise RunDirError(f"{cut(self.path)}: no metrics.csv")
         rows = []
-        with open(self.metrics_path, newline="") as f:
-            for raw in csv.DictReader(f):
-                try:
-                    rows.append({k: (float(v) if v not in ("", None) else None) for k, v in raw.items() if k})
-                except ValueError:
-                    continue
+        try:
+            with open(self.metrics_path, newline="") as f:
+                for raw in csv.DictReader(f):
+                    try:
+                        row = {k: (float(v) if v not in ("", None) else None) for k, v in raw.items() if k}
+                    except (TypeError, ValueError):
+                        continue
+                    if all(row.get(k) is not None for k in ("iteration", "env_steps", "return_mean")):
+                        rows.append(row)
+        except (OSError, UnicodeDecodeError, csv.Error) as err:
+            raise RunDirError(f"{cut(self.metrics_path)}: not a readable metrics file ({err})") from None
         return rows
 
     def truncate_metrics(self, iteration: int) -> None:
         """Keep only rows up to ``iteration`` (after resuming from that checkpoint)."""
         keep = [",".join(METRICS)]
-        with open(self.metrics_path, newline="") as f:
-            reader = csv.reader(f)
-            next(reader, None)
-            for cells in reader:
-                try:
-                    if len(cells) == len(METRICS) and int(float(cells[0])) <= iteration:
-                        keep.append(",".join(cells))
-                except ValueError:
-                    continue
+        if self.metrics_path.is_file():  # a missing or damaged file: its unreadable rows are lost
+            with open(self.metrics_path, newline="", errors="replace") as f:
+                reader = csv.reader(f)
+                next(reader, None)
+                for cells in reader:
+                    try:
+                        if len(cells) == len(METRICS) and int(float(cells[0])) <= iteration:
+                            keep.append(",".join(cells))
+                    except (ValueError, OverflowError):
+                        continue
         _atomic_write(self.metrics_path, ("\n".join(keep) + "\n").encode())
         if self.timing_path.is_file():
             rows = []
-            with open(self.timing_path, newline="") as f:
+            with open(self.timing_path, newline="", errors="replace") as f:
                 for row in csv.DictReader(f):
                     try:
                         if int(float(row["iteration"])) <= iteration and None not in row.values():
                             rows.append(row)
-                    except (TypeError, ValueError):  # a row cut short by a kill
+                    except (TypeError, ValueError, OverflowError, KeyError):  # a row cut short by a kill
                         continue
             out = io.StringIO()
             writer = csv.DictWriter(out, TIMING)
@@ -195,18 +267,36 @@ class RunDir:
             old.unlink()
         return path
 
-    def latest_checkpoint(self) -> Checkpoint:
-        """The newest readable checkpoint (a corrupt newest one falls back to the previous)."""
-        paths = sorted(self.checkpoint_dir.glob("ckpt_*.npz"), reverse=True)
+    def checkpoints(self) -> list[Path]:
+        """Checkpoint files, newest first."""
+        if not self.checkpoint_dir.is_dir():
+            return []
+        return sorted(self.checkpoint_dir.glob("ckpt_*.npz"), reverse=True)
+
+    def latest_checkpoint(self, n_params: int | None = None, obs_dim: int | None = None) -> Checkpoint:
+        """The newest usable checkpoint: readable, finite and (when given) of ``n_params`` parameters
+        and ``obs_dim`` observations; a damaged or foreign newer one is passed over and named in
+        ``skipped``. RunDirError naming each one when none is usable."""
+        paths = self.checkpoints()
         if not paths:
-            raise RunDirError(f"{self.path}: no checkpoint to resume from (in {self.checkpoint_dir})")
-        errors = []
+            raise RunDirError(f"{cut(self.path)}: no checkpoint to resume from (in {cut(self.checkpoint_dir)})")
+        skipped = []
         for path in paths:
             try:
-                return _read_checkpoint(path)
-            except (OSError, KeyError, ValueError) as err:
-                errors.append(f"{path.name}: {err}")
-        raise RunDirError(f"{self.path}: every checkpoint is corrupt ({'; '.join(errors)})")
+                ckpt = read_checkpoint(path)
+            except RunDirError as err:
+                skipped.append(f"{path.name}: {err.args[0].split(': ', 1)[-1]}")
+                continue
+            theta, mean = ckpt.state.theta, ckpt.state.obs_stats.mean
+            if n_params is not None and len(theta) != n_params:
+                skipped.append(f"{path.name}: {len(theta)} parameters, the configured policy has {n_params}")
+            elif obs_dim is not None and len(mean) != obs_dim:
+                skipped.append(f"{path.name}: observations of size {len(mean)}, the env's are {obs_dim}")
+            else:
+                ckpt.skipped = skipped
+                return ckpt
+        what = "corrupt or not of this run's config" if n_params is not None else "corrupt"
+        raise RunDirError(f"{cut(self.path)}: no usable checkpoint, every one is {what} ({'; '.join(skipped)})")
 
     # -- policy -----------------------------------------------------------------------------
     def save_policy(self, theta: np.ndarray, normalizer: ObsNormalizer, meta: dict) -> None:
@@ -216,24 +306,106 @@ class RunDir:
         _atomic_write(self.policy_path, buf.getvalue())
 
 
-def _read_checkpoint(path: Path) -> Checkpoint:
-    with np.load(path) as z:
-        stats = RunningStats(float(z["stats_count"]), z["stats_mean"].copy(), z["stats_m2"].copy())
-        state = ARSState(z["theta"].copy(), float(z["step_size"]), float(z["noise"]), int(z["iteration"]),
-                         stats, int(z["env_steps"]))
-        return Checkpoint(state, float(z["wall_time_s"]))
+def read_checkpoint(path: Path) -> Checkpoint:
+    """One checkpoint file, checked (shapes agree, numbers finite); RunDirError naming what is wrong."""
+    try:
+        with np.load(path) as z:
+            theta = np.asarray(z["theta"], dtype=np.float64).copy()
+            stats = RunningStats(float(z["stats_count"]), np.asarray(z["stats_mean"], dtype=np.float64).copy(),
+                                 np.asarray(z["stats_m2"], dtype=np.float64).copy())
+            state = ARSState(theta, float(z["step_size"]), float(z["noise"]), int(z["iteration"]), stats,
+                             int(z["env_steps"]))
+            wall = float(z["wall_time_s"])
+    except UNREADABLE as err:
+        why = "empty or truncated file" if isinstance(err, EOFError) else (
+            "truncated or not a .npz file" if isinstance(err, zipfile.BadZipFile) else _reason(err))
+        raise RunDirError(f"{cut(path)}: {why}") from None
+    problem = _state_problem(state)
+    if problem:
+        raise RunDirError(f"{cut(path)}: {problem}")
+    return Checkpoint(state, wall, path)
+
+
+def _reason(err: BaseException) -> str:
+    if isinstance(err, KeyError):
+        return f"no {err.args[0].split()[0] if err.args else 'key'} in it"
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror.lower()
+    return " ".join(str(err).split())[:120] or type(err).__name__
+
+
+def _state_problem(state: ARSState) -> str | None:
+    stats = state.obs_stats
+    if state.theta.ndim != 1 or stats.mean.ndim != 1 or stats.mean.shape != stats.m2.shape:
+        return "arrays of the wrong shape"
+    if not (np.isfinite(state.theta).all() and np.isfinite(stats.mean).all() and np.isfinite(stats.m2).all()
+            and math.isfinite(stats.count)):
+        return "non-finite theta or observation statistics"
+    if not (math.isfinite(state.step_size) and math.isfinite(state.noise) and state.step_size > 0 and state.noise > 0):
+        return f"step size {state.step_size} and noise {state.noise} must be finite and > 0"
+    if state.iteration < 0 or state.env_steps < 0 or stats.count < 0:
+        return "negative iteration, step or sample count"
+    return None
 
 
 def read_policy_file(path: str | Path) -> tuple[np.ndarray, ObsNormalizer, dict]:
-    """theta, normalizer and metadata of a policy.npz (or of RUN_DIR/policy.npz)."""
+    """theta, normalizer and metadata of a policy.npz (or of RUN_DIR/policy.npz), checked: the
+    arrays are finite vectors and the metadata holds what rebuilding the policy takes."""
     path = Path(path)
     if path.is_dir():
         path = path / "policy.npz"
+    name = cut(path)
+    if path.is_dir():
+        raise RunDirError(f"{name}: is a directory, not a policy file")
     if not path.is_file():
-        raise RunDirError(f"policy file not found: {path}")
+        raise RunDirError(f"policy file not found: {name}")
     try:
         with np.load(path) as z:
-            return z["theta"].copy(), ObsNormalizer(z["obs_mean"].copy(), z["obs_inv_std"].copy()), json.loads(
-                str(z["meta"]))
-    except (OSError, KeyError, ValueError) as err:
-        raise RunDirError(f"{path}: not a readable exarl policy file ({err})") from None
+            theta = np.asarray(z["theta"], dtype=np.float64).copy()
+            mean = np.asarray(z["obs_mean"], dtype=np.float64).copy()
+            inv_std = np.asarray(z["obs_inv_std"], dtype=np.float64).copy()
+            meta_text = str(z["meta"])
+    except UNREADABLE as err:
+        why = "empty or truncated file" if isinstance(err, EOFError) else (
+            "truncated or not a .npz file" if isinstance(err, zipfile.BadZipFile) else _reason(err))
+        raise RunDirError(f"{name}: not a readable exarl policy file ({why})") from None
+    try:
+        meta = json.loads(meta_text)
+    except ValueError:
+        raise RunDirError(f"{name}: corrupt metadata (not JSON)") from None
+    problem = _meta_problem(meta)
+    if problem:
+        raise RunDirError(f"{name}: corrupt metadata: {problem}")
+    obs_dim = meta["obs_dim"]
+    if theta.ndim != 1:
+        raise RunDirError(f"{name}: theta has shape {theta.shape}, not a vector")
+    if mean.shape != (obs_dim,) or inv_std.shape != (obs_dim,):
+        raise RunDirError(f"{name}: obs_mean / obs_inv_std of shape {mean.shape} / {inv_std.shape}, "
+                          f"the metadata says observations of size {obs_dim}")
+    if not (np.isfinite(theta).all() and np.isfinite(mean).all() and np.isfinite(inv_std).all()):
+        raise RunDirError(f"{name}: non-finite theta or normalizer (NaN or inf): not a usable policy")
+    return theta, ObsNormalizer(mean, inv_std), meta
+
+
+def _meta_problem(meta) -> str | None:
+    """What is missing or of the wrong type in a policy file's metadata, or None."""
+    if not isinstance(meta, dict):
+        return f"a {type(meta).__name__}, not a table"
+    env, policy, action = meta.get("env"), meta.get("policy"), meta.get("action")
+    if not isinstance(env, dict) or not isinstance(env.get("id"), str):
+        return "no env (a table with the env id)"
+    if not isinstance(env.get("kwargs", {}), dict):
+        return f"env kwargs = {cut(repr(env.get('kwargs')), 40)}, not a table"
+    if set(env) - {"id", "kwargs", "max_episode_steps"}:
+        return f"unknown env keys {sorted(set(env) - {'id', 'kwargs', 'max_episode_steps'})}"
+    steps = env.get("max_episode_steps", 0)
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        return f"env max_episode_steps = {cut(repr(steps), 40)}, not an integer >= 0"
+    if not isinstance(policy, dict) or not isinstance(policy.get("kind"), str):
+        return "no policy (a table with its kind)"
+    obs_dim = meta.get("obs_dim")
+    if not isinstance(obs_dim, int) or isinstance(obs_dim, bool) or not 1 <= obs_dim < 2**31:
+        return f"obs_dim = {cut(repr(obs_dim), 40)}, not a positive integer"
+    if not isinstance(action, dict) or not isinstance(action.get("discrete"), bool):
+        return "no action (a table saying whether actions are discrete)"
+    return None

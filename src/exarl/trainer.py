@@ -14,7 +14,7 @@ from exarl._version import __version__
 from exarl.actor import Actor, build_policy, probe_spaces
 from exarl.agents.ars import ARS, ARSParams, ARSState
 from exarl.config import Config
-from exarl.runs import RunDir
+from exarl.runs import Checkpoint, RunDir
 from exarl.threads import pin_blas_threads
 from exarl.workflows import Workflow
 from exarl.workflows.comm import WorkerError
@@ -68,11 +68,13 @@ class Trainer:
             theta0 = self.policy.layout.init(noise.generator(seed, noise.INIT), zero)
         return self.agent.init(theta0, a.step_size, a.noise, self.policy.obs_dim)
 
-    def resume_state(self) -> tuple[ARSState, float]:
-        ckpt = self.run.latest_checkpoint()
-        if len(ckpt.state.theta) != self.policy.n_params:
-            raise ValueError(f"{self.run.path}: checkpoint has {len(ckpt.state.theta)} parameters, "
-                             f"the configured policy {self.policy.n_params}")
+    def resume_checkpoint(self, run: RunDir) -> Checkpoint:
+        """The checkpoint ``run`` resumes from: the newest readable one of this config's policy and
+        env (newer damaged or foreign ones are listed in its ``skipped``); RunDirError if none is."""
+        return run.latest_checkpoint(self.policy.n_params, self.policy.obs_dim)
+
+    def resume_state(self, ckpt: Checkpoint | None = None) -> tuple[ARSState, float]:
+        ckpt = ckpt or self.resume_checkpoint(self.run)
         self.run.truncate_metrics(ckpt.state.iteration)
         return ckpt.state, ckpt.wall_time_s
 
@@ -84,11 +86,15 @@ class Trainer:
         every = self.config.train.eval_every
         return self._done(state) or (every > 0 and state.iteration % every == 0)
 
-    def train(self, run: RunDir, resume: bool = False) -> Run:
-        """Train into ``run`` (continuing its last checkpoint if ``resume``)."""
+    def train(self, run: RunDir, resume: bool | Checkpoint = False) -> Run:
+        """Train into ``run``, continuing its last usable checkpoint if ``resume`` (or the
+        checkpoint given, from :meth:`resume_checkpoint`)."""
         self.run = run
         t = self.config.train
-        state, wall0 = self.resume_state() if resume else (self.initial_state(), 0.0)
+        if resume:
+            state, wall0 = self.resume_state(resume if isinstance(resume, Checkpoint) else None)
+        else:
+            state, wall0 = self.initial_state(), 0.0
         start = time.perf_counter() - wall0
         interrupted = False
         try:

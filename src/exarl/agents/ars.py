@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from exarl import noise
-from exarl.errors import AllCandidatesFailed
+from exarl.errors import AllCandidatesFailed, NonFiniteUpdate
 from exarl.normalizer import ObsNormalizer, RunningStats
 
 
@@ -161,7 +161,10 @@ class ARS:
         r_plus, r_minus = pairs[ks, 0], pairs[ks, 1]
         top = ks[select_top(r_plus, r_minus, min(p.top_directions, len(ks)))]
         deltas = noise.directions(p.seed, state.iteration, top, len(state.theta))
-        step = ars_step(pairs[top, 0], pairs[top, 1], deltas, state.step_size)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below, not warned about
+            step = ars_step(pairs[top, 0], pairs[top, 1], deltas, state.step_size)
+            theta = state.theta + step
+            step_norm = float(np.linalg.norm(step))
         finite = np.isfinite(results.returns)
         metrics = {
             "return_mean": float(results.returns[finite].mean()),
@@ -169,17 +172,27 @@ class ARS:
             "return_std": float(results.returns[finite].std()),
             "top_return": float(np.maximum(pairs[top, 0], pairs[top, 1]).max()),
             "bad_candidates": int((~finite).sum()),
-            "step_norm": float(np.linalg.norm(step)),
+            "step_norm": step_norm,
             "step_size": state.step_size,
             "noise": state.noise,
         }
+        if not np.isfinite(theta).all():
+            raise NonFiniteUpdate(
+                f"iteration {state.iteration}: the update would make theta non-finite (step size "
+                f"{state.step_size:g}, step norm {metrics['step_norm']:g}); theta kept: lower agent.step_size")
+        with np.errstate(over="ignore", invalid="ignore"):
+            obs_stats = state.obs_stats.merge(results.obs_stats)
+        if not (np.isfinite(obs_stats.mean).all() and np.isfinite(obs_stats.m2).all()):
+            raise NonFiniteUpdate(
+                f"iteration {state.iteration}: the observation statistics would become non-finite (the env "
+                "returned inf/NaN or overflowing observations); state kept")
         new_state = replace(
             state,
-            theta=state.theta + step,
+            theta=theta,
             step_size=state.step_size * p.decay,
             noise=state.noise * p.decay,
             iteration=state.iteration + 1,
-            obs_stats=state.obs_stats.merge(results.obs_stats),
+            obs_stats=obs_stats,
             env_steps=state.env_steps + int(results.steps.sum()),
         )
         return new_state, metrics

@@ -13,6 +13,7 @@ free: a reset seeds by a 64-bit integer hash (SplitMix64) instead of Gymnasium's
 
 from __future__ import annotations
 
+import numbers
 import secrets
 import time
 
@@ -30,6 +31,19 @@ def mix64(z: int) -> int:
     return z ^ (z >> 31)
 
 
+MAX_DIM = 10_000
+"""Largest observation / action size (the coupling matrix is obs_dim x act_dim)."""
+
+
+def _check_number(name: str, value, low, high, integer: bool = False) -> None:
+    """TypeError for a value of the wrong type, ValueError for one outside [low, high] (or NaN)."""
+    kinds = numbers.Integral if integer else numbers.Real
+    if isinstance(value, bool) or not isinstance(value, kinds):
+        raise TypeError(f"{name} = {value!r} must be {'an integer' if integer else 'a number'}")
+    if not low <= value <= high:  # False for NaN
+        raise ValueError(f"{name} = {value!r} must be in [{low}, {high:,}]")
+
+
 class LatencyEnv(gym.Env):
     """obs (obs_dim,) in [-1, 1]; action Box(-1, 1, (act_dim,)); reward -|x|^2 - 0.1|a|^2."""
 
@@ -38,9 +52,13 @@ class LatencyEnv(gym.Env):
     def __init__(self, step_ms: float = 1.0, min_length: int = 200, max_length: int | None = None,
                  obs_dim: int = 4, act_dim: int = 2, busy: bool = False):
         max_length = min_length if max_length is None else max_length
-        if step_ms < 0:
-            raise ValueError(f"step_ms = {step_ms} must be >= 0")
-        if not 1 <= min_length <= max_length:
+        _check_number("step_ms", step_ms, 0.0, 60_000.0)
+        for name, value, top in (("min_length", min_length, 10**9), ("max_length", max_length, 10**9),
+                                 ("obs_dim", obs_dim, MAX_DIM), ("act_dim", act_dim, MAX_DIM)):
+            _check_number(name, value, 1, top, integer=True)
+        if not isinstance(busy, bool):
+            raise TypeError(f"busy = {busy!r} must be true or false")
+        if not min_length <= max_length:
             raise ValueError(f"need 1 <= min_length ({min_length}) <= max_length ({max_length})")
         self.step_s, self.busy = step_ms / 1000.0, busy
         self.min_length, self.max_length = min_length, max_length
