@@ -67,18 +67,23 @@ Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k
 #: Traces of one segment, (B, n_steps, .): port voltages ``v`` at ``rport``, generator
 #: ``omega`` (pu speed) and ``delta`` (rad), output ``pe`` (P + jQ), motor ``motor`` (MW + jMvar).
 Record = namedtuple("Record", "rport v omega delta pe motor")
-#: Scratch of one scenario.
+#: Scratch of one scenario: per generator the source ``e``, rotor phasor ``rot``, ``efd``,
+#: ``pm``, speed deviation ``omega``; predictor state ``xp``, stage derivatives ``f0`` /
+#: ``f1``, state before the step ``xprev`` (n_x,); port voltages ``vp``; per nonlinear bus
+#: ``vn`` (solution), ``vlin``, admittance ``ynl``, injection ``iv`` and the elimination
+#: ``aug`` (n_nl, n_nl + 1); per motor the weights ``w`` (., 2), voltage terms ``vt`` (., 3)
+#: and ``|V|`` ``vm``, bus angle ``th0`` and frequency ``fb``; ``vt_ok``: ``vt`` is for ``vn``.
 _Work = namedtuple("_Work", "e rot efd pm omega xp f0 f1 xprev vp vn vlin ynl iv aug w vt vm th0 fb vt_ok")
 
 
 def work(m: System, n_x: int) -> _Work:
     """Scratch arrays of one scenario (reused by every scenario of a call)."""
-    ng, nm, nn, npt = len(m.gen.kind), len(m.mot.kind), len(m.net.nlport), m.net.zg.shape[1]
-    return _Work(np.zeros(ng, np.complex128), np.zeros(ng, np.complex128), np.zeros(ng), np.zeros(ng), np.zeros(ng), np.zeros(n_x),
-                 np.zeros(n_x), np.zeros(n_x), np.zeros(n_x), np.zeros(npt, np.complex128),
-                 np.zeros(nn, np.complex128), np.zeros(nn, np.complex128), np.zeros(nn, np.complex128),
-                 np.zeros(nn, np.complex128), np.zeros((nn, nn + 1), np.complex128), np.zeros((nm, 2)), np.zeros((nm, 3)), np.zeros(nm),
-                 np.zeros(nm), np.zeros(nm), np.zeros(1, np.bool_))
+    ng, nm, nn, npt, c = len(m.gen.kind), len(m.mot.kind), len(m.net.nlport), m.net.zg.shape[1], np.complex128
+    return _Work(e=np.zeros(ng, c), rot=np.zeros(ng, c), efd=np.zeros(ng), pm=np.zeros(ng), omega=np.zeros(ng),
+                 xp=np.zeros(n_x), f0=np.zeros(n_x), f1=np.zeros(n_x), xprev=np.zeros(n_x), vp=np.zeros(npt, c),
+                 vn=np.zeros(nn, c), vlin=np.zeros(nn, c), ynl=np.zeros(nn, c), iv=np.zeros(nn, c),
+                 aug=np.zeros((nn, nn + 1), c), w=np.zeros((nm, 2)), vt=np.zeros((nm, 3)), vm=np.zeros(nm),
+                 th0=np.zeros(nm), fb=np.zeros(nm), vt_ok=np.zeros(1, np.bool_))
 
 
 @jit
@@ -134,6 +139,7 @@ def _copy(src, dst):
 
 @jit
 def _any_shed(online):
+    """Is any controlled load (partly) shed? ``online`` (n_ctrl,) fractions."""
     for c in range(online.shape[0]):
         if online[c] < 1.0:
             return True
@@ -142,9 +148,9 @@ def _any_shed(online):
 
 @jit
 def _network(m, t, x, d, online, iters, from_lin, wk):
-    """Port voltages ``wk.vp`` (n_port,) for state ``x``, motor discrete state ``d`` in
-    topology ``t`` and load fractions ``online``; ``wk.vn`` holds the nonlinear-bus solution (in: the first guess, unless
-    ``from_lin``: then ``V_lin``; out: the solution)."""
+    """Port voltages ``wk.vp`` (n_port,) for state ``x``, motor discrete state ``d`` and
+    load fractions ``online`` in topology ``t``. ``wk.vn`` holds the nonlinear-bus
+    solution: in, the first guess (``V_lin`` if ``from_lin``); out, the solution."""
     net, g = m.net, m.gen
     for i in range(len(g.kind)):
         wk.e[i], wk.rot[i] = generator_source(g.kind[i], g.coef[i], x[g.off[i]:g.off[i] + g.ns[i]])
@@ -243,7 +249,7 @@ def _step(m, b, s, k, wk):
     for i in range(x.shape[0]):
         wk.xp[i] = wk.f0[i] * dt + x[i]
     _network(m, t, wk.xp, d, online, m.nl_iters, False, wk)
-    _copy(wk.th0, b.theta0[s])
+    _copy(wk.th0, b.theta0[s])           # the predictor's angles: this stage's and the next step's reference
     _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
     _rhs(m, wk.xp, d, wk.fb, wk, wk.f1)
     for i in range(x.shape[0]):

@@ -80,9 +80,9 @@ class _Block:
             x0[self.rows(k), 0] = xi[k, :, 0]
 
 
-def _family(blocks: Sequence[_Block], order: np.ndarray | None = None) -> kernel.Family:
-    """The kernel's arrays of a family's devices (block order, or by ``dev`` if ``order``
-    is the number of devices: then device i is the one with ``dev == i``)."""
+def _family(blocks: Sequence[_Block], by_dev: bool = False) -> kernel.Family:
+    """The kernel's arrays of a family's devices, in block order, or ordered by ``dev`` if
+    ``by_dev`` (the machines: row i is generator i's model)."""
     rows = [(b, j) for b in blocks for j in range(b.n)]
     coefs = [b.model.pack(b.p) for b in blocks]
     n_c = max([c.shape[1] for c in coefs], default=1)
@@ -94,7 +94,7 @@ def _family(blocks: Sequence[_Block], order: np.ndarray | None = None) -> kernel
         coef[sl, :c.shape[1]] = c
         kinds[sl], devs[sl], offs[sl], nss[sl] = kind(b.family, b.model.NAME), b.dev, b.rows(0), b.ns
         i += b.n
-    if order is not None:
+    if by_dev:
         perm = np.argsort(devs, kind="stable")
         kinds, devs, offs, nss, coef = kinds[perm], devs[perm], offs[perm], nss[perm], coef[perm]
     return kernel.Family(kinds, devs, offs, nss, np.ascontiguousarray(coef))
@@ -314,8 +314,7 @@ class Simulator:
         np.add.at(y, (self.gen_bus, self.gen_bus), self._ygen[:, 0])
         self.net = PortNetwork(y, self.port_bus, self.inj_bus)
         self._topo_keys = [-1]
-        n_gen = len(self.gen_bus)
-        self._families = (_family(self._blocks_gen, order=n_gen), _family(self._blocks_exc),
+        self._families = (_family(self._blocks_gen, by_dev=True), _family(self._blocks_exc),
                           _family(self._blocks_gov), _family(self._blocks_mot))
 
     def _system(self) -> kernel.System:
@@ -361,10 +360,11 @@ class Simulator:
         self.online = np.ones((len(self.controlled), B))
         self.diverged = np.zeros(B, bool)
         self.diverged_at = np.full(B, np.nan)
-        self._batch = kernel.Batch(self._x, np.ascontiguousarray(np.repeat(self._d0[None], B, axis=0)),
-                                   np.zeros((B, n_port), complex), np.zeros((B, n_nl), complex),
-                                   np.zeros((B, self.n_motor)), np.ones((B, len(self.controlled))), self.diverged,
-                                   self.diverged_at, np.where((k_on <= 0) & (0 < k_off), code, 0), k_on, k_off, code)
+        self._batch = kernel.Batch(
+            x=self._x, d=np.ascontiguousarray(np.repeat(self._d0[None], B, axis=0)), v=np.zeros((B, n_port), complex),
+            vnl=np.zeros((B, n_nl), complex), theta0=np.zeros((B, self.n_motor)),
+            online=np.ones((B, len(self.controlled))), diverged=self.diverged, diverged_at=self.diverged_at,
+            topo=np.where((k_on <= 0) & (0 < k_off), code, 0), k_on=k_on, k_off=k_off, code=code)
         self._work = kernel.work(self._sys, self.n_x)
         kernel.initial_solve(self._sys, self._batch, max(self.nl_iters, 8), self._work)
         self.init_mismatch = float(np.max(np.abs(self.v - self.pf.v[self.port_bus][:, None])))
