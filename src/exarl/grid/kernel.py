@@ -36,7 +36,8 @@ from exarl.grid.models.base import jit_inline as jit
 from exarl.grid.models.base import magnitude
 from exarl.grid.network import solve_unit_plus_diag
 
-__all__ = ["Family", "Network", "System", "Batch", "Record", "work", "advance", "initial_solve", "motor_power"]
+__all__ = ["Family", "Network", "System", "Batch", "Record", "work", "entry", "advance", "initial_solve",
+           "motor_power"]
 
 OMEGA_B = 2.0 * np.pi * 60.0
 _TWO_PI = 2.0 * np.pi
@@ -294,6 +295,17 @@ def _record(m, b, s, i, rec, wk):
     _motor_power(m, x, b.d[s], v, b.online[s], wk.w, rec.motor[s, i])
     for j in range(len(m.mot.kind)):
         rec.motor[s, i, j] *= m.base_mva
+
+
+def entry(dispatcher, *args):
+    """The compiled ``dispatcher`` for the numba types of ``args`` (loaded from the disk
+    cache or compiled): calling it directly skips numba's per-call type dispatch, which
+    costs ~10 us for these nested tuples of arrays, more than four batch-1 steps. It checks
+    no types: every call must pass arguments of the types of ``args`` (the simulator's own
+    arrays, built the same way at every reset, do)."""
+    sig = tuple(numba.typeof(a) for a in args)
+    dispatcher.compile(sig)
+    return dispatcher.overloads[sig].entry_point
 
 
 def _sources_digest() -> str:

@@ -366,7 +366,12 @@ class Simulator:
             online=np.ones((B, len(self.controlled))), diverged=self.diverged, diverged_at=self.diverged_at,
             topo=np.where((k_on <= 0) & (0 < k_off), code, 0), k_on=k_on, k_off=k_off, code=code)
         self._work = kernel.work(self._sys, self.n_x)
-        kernel.initial_solve(self._sys, self._batch, max(self.nl_iters, 8), self._work)
+        if not hasattr(self, "_kernels"):      # the argument types are the same at every reset
+            s, b, w = self._sys, self._batch, self._work
+            self._kernels = (kernel.entry(kernel.advance, s, b, 0, 0, self._record_buffers(0), w),
+                             kernel.entry(kernel.initial_solve, s, b, 0, w),
+                             kernel.entry(kernel.motor_power, s, b, w, np.zeros((self.B, self.n_motor), complex)))
+        self._kernels[1](self._sys, self._batch, max(self.nl_iters, 8), self._work)
         self.init_mismatch = float(np.max(np.abs(self.v - self.pf.v[self.port_bus][:, None])))
         self._trace = [] if self._record else None
         return self.observation()
@@ -418,7 +423,7 @@ class Simulator:
             raise ValueError(f"duration {duration} is not a multiple of dt = {self.dt}")
         self._batch.online[...] = self.online.T
         rec = self._record_buffers(n if self._trace is not None else 0)
-        kernel.advance(self._sys, self._batch, self.k, n, rec, self._work)
+        self._kernels[0](self._sys, self._batch, self.k, n, rec, self._work)
         if self._trace is not None and n:
             self._trace.append((self.t + self.dt * np.arange(1, n + 1), rec))
         self.k += n
@@ -431,11 +436,12 @@ class Simulator:
         motor = {}
         if self.n_motor:
             d = self._batch.d
-            motor = {key: np.concatenate([d[:, sl, getattr(b.model.DISC, key)] for b, sl in self._motor_slices], axis=1)
-                     for key in MOTOR_OBSERVED}
+            disc = np.concatenate([d[:, sl][:, :, [getattr(b.model.DISC, key) for key in MOTOR_OBSERVED]]
+                                   for b, sl in self._motor_slices], axis=1)      # (B, n_motor, 5), a copy
+            motor = {key: disc[:, :, i] for i, key in enumerate(MOTOR_OBSERVED)}
             self._batch.online[...] = self.online.T
             s = np.zeros((self.B, self.n_motor), complex)
-            kernel.motor_power(self._sys, self._batch, self._work, s)
+            self._kernels[2](self._sys, self._batch, self._work, s)
             motor["p_mw"] = s.real * self.case.base_mva
         return {"t": self.t, "v": np.abs(self._batch.v[:, self._oport]), "load_fraction": self.online.T.copy(),
                 "motor": motor, "diverged": self.diverged.copy()}
