@@ -160,3 +160,17 @@ def test_progress_shows_the_step_budget_when_it_ends_the_run(capsys):
     progress = TrainingProgress(config)
     progress.update(row)
     assert capsys.readouterr().err.startswith("iter 50/100000  1,204,000 steps")
+
+
+def test_resume_survives_a_damaged_or_missing_metrics_file(tmp_path):
+    exarl.train(_tiny(2), out=tmp_path / "r")
+    run = RunDir.open(tmp_path / "r")
+    config = run.config()
+    config.train.iterations = 3
+    run.metrics_path.write_bytes(bytes(range(256)) * 10)  # not text: its rows are lost, not the run
+    trainer = Trainer(config)
+    assert [r["iteration"] for r in trainer.train(run, resume=True).metrics] == [3]
+    run.metrics_path.unlink()
+    config.train.iterations = 4
+    assert [r["iteration"] for r in trainer.train(run, resume=True).metrics] == [4]
+    trainer.close()

@@ -302,6 +302,8 @@ def _other_envs_checkpoint(run: Path, fx: dict) -> None:
 
 
 resume_case("other-envs-checkpoint", _other_envs_checkpoint, "parameters")
+resume_case("metrics-a-directory", lambda run, fx: ((run / "metrics.csv").unlink(), (run / "metrics.csv").mkdir()),
+            "metrics.csv")
 resume_case("config-garbage", lambda run, fx: (run / "config.toml").write_bytes(GARBAGE), "config.toml")
 resume_case("config-truncated", lambda run, fx: os.truncate(run / "config.toml", 20), "config.toml")
 resume_case("config-empty", lambda run, fx: os.truncate(run / "config.toml", 0), "config.toml")
@@ -394,6 +396,12 @@ for id, spec, needle in (("unknown-set", "nope", "nope"), ("missing-file", "no/s
         write("nan.csv", "fault_bus,fault_duration\n4,nan\n")(w)
         return ["evaluate", "run", "--cases", spec]
     case(f"evaluate-cases-{id}", setup, needle, grid=True)
+eval_case("cases-set-bad-value", None, "hard_limit_s", "--cases", "train", "--no-search", "--set", "hard_limit_s=abc",
+          name="grid", grid=True)
+case("evaluate-cases-no-such-bus", lambda w, fx: (copy_run(w, fx, "grid"),
+                                                  write("b.csv", "fault_bus,fault_duration\n99,0.1\n")(w),
+                                                  ["evaluate", "run", "--cases", "b.csv", "--no-search"])[-1],
+     "99", grid=True)
 eval_case("cases-set-unknown-arg", None, "nope", "--cases", "train", "--set", "nope=1", name="grid", grid=True)
 eval_case("cases-set-no-equals", None, "hard_limit_s", "--cases", "train", "--set", "hard_limit_s", name="grid",
           grid=True)
@@ -440,6 +448,7 @@ plot_case("band-no-evals", _no_evals, "eval", "--band")
 plot_case("recovery-non-grid", None, GRID_ENV, "--recovery", "15:0.1")
 for spec in ("abc", "15", "15:abc", ":0.1", "15:-0.1", "15:nan", "15:inf", "1.5:0.1"):
     plot_case(f"recovery-{spec}", None, "--recovery", "--recovery", spec, name="grid", grid=True)
+plot_case("recovery-no-such-bus", None, "99", "--recovery", "99:0.1", name="grid", grid=True)
 plot_case("recovery-two-runs", lambda run, fx: None, "--recovery", "run", "--recovery", "15:0.1", name="grid",
           grid=True)
 

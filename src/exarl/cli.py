@@ -147,6 +147,7 @@ def _train_config(args):
                        ("train.workflow", args.workflow)):
         if value is not None:
             overrides.append(f"{key}={json.dumps(value)}")
+    from exarl.errors import RunDirError
     from exarl.runs import RunDir
 
     if args.resume is not None:
@@ -158,6 +159,9 @@ def _train_config(args):
             raise ConfigError("--resume '': name the run directory to continue")
         run_dir = RunDir.open(args.resume)
         run_dir.latest_checkpoint()  # fail early on a run without a readable checkpoint
+        for path in (run_dir.metrics_path, run_dir.timing_path):
+            if path.exists() and not path.is_file():
+                raise RunDirError(f"{cut(path)}: not a file (move it away to resume)")
         return load_config(run_dir.path / "config.toml", overrides)
     config = load_config(args.config, overrides)
     RunDir.check_new(args.out)  # before the env is built: a bad --out fails first and makes nothing
