@@ -3,8 +3,9 @@ in one run.
 
 Three measurements (8 s episodes, dt = 5 ms). The machine is shared and noisy: every figure
 is the minimum (the least disturbed, as ``timeit``) of ``--repeats`` timed runs after one
-untimed warm-up run (which also loads or compiles the kernel), both wall and CPU time are
-kept, and the comparisons are ratios of figures measured back to back.
+untimed warm-up run (which also loads or compiles the kernel), over ``--rounds`` rounds
+that alternate ours and the previous implementation; both wall and CPU time are kept, and
+the comparisons are ratios of figures measured back to back.
 
 * **Episodes/s vs batch** (1, 8, 64, 256, 1024) on ``ieee39_gridpack`` (GENSAL/EXDC1/WSIEG1
   + A/C motors), ``ieee39_rlgc_nomotor`` and ``ieee39_rlgc`` (GENROU/IEEET1/five governor
@@ -25,7 +26,7 @@ at batch 1 <= 60 ms per episode, on one core; >= 100 x ANDES per episode. "One c
 BLAS/OpenMP threads are set to 1 before numpy loads, and ``--cpu N`` pins the process (and
 the previous implementation's) to core N.
 
-    python benchmarks/gridsim.py [--batches 1 8 64 256 1024] [--repeats 3] [--no-andes]
+    python benchmarks/gridsim.py [--batches 1 8 64 256 1024] [--repeats 3] [--rounds 2] [--no-andes]
         [--previous COMMIT | --no-previous] [--cpu 0]
 
 Writes ``benchmarks/results/gridsim.csv`` and ``gridsim.md``. The ANDES part needs
@@ -124,17 +125,28 @@ def measure_previous(tree: Path, case_name: str, batch: int, repeats: int, cpu: 
     return json.loads(out.strip().splitlines()[-1])
 
 
-def throughput(cases, batches, repeats: int, tree: Path | None, cpu: int | None) -> list[dict]:
-    """Ours and (if ``tree``) the previous implementation, per case and batch, back to back."""
+def _best(runs: list[dict]) -> dict:
+    return {k: min(r[k] for r in runs) for k in ("wall_s", "cpu_s")}
+
+
+def throughput(cases, batches, repeats: int, rounds: int, tree: Path | None, cpu: int | None) -> list[dict]:
+    """Ours and (if ``tree``) the previous implementation, per case and batch, back to back,
+    ``rounds`` times alternately (the best of each kept: a burst of load on the shared
+    machine then rarely hits every round of one side)."""
     steps = round(T_END / DT)
     rows = []
     for case_name in cases:
         for b in batches:
-            r = dict(case=case_name, batch=b, **measure(case_name, b, repeats))
+            ours, prevs = [], []
+            for _ in range(rounds):
+                ours.append(measure(case_name, b, repeats))
+                if tree is not None:
+                    prevs.append(measure_previous(tree, case_name, b, repeats, cpu))
+            r = dict(case=case_name, batch=b, **_best(ours))
             r.update(ms_per_episode=1e3 * r["wall_s"] / b, cpu_ms_per_episode=1e3 * r["cpu_s"] / b,
                      episodes_per_s=b / r["wall_s"], scenario_steps_per_s=b * steps / r["wall_s"])
             if tree is not None:
-                prev = measure_previous(tree, case_name, b, repeats, cpu)
+                prev = _best(prevs)
                 r.update(prev_ms_per_episode=1e3 * prev["wall_s"] / b, prev_cpu_ms_per_episode=1e3 * prev["cpu_s"] / b,
                          speedup=prev["wall_s"] / r["wall_s"], speedup_cpu=prev["cpu_s"] / r["cpu_s"])
             rows.append(r)
@@ -227,7 +239,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 8, 64, 256, 1024])
     ap.add_argument("--cases", nargs="+", default=["ieee39_gridpack", "ieee39_rlgc_nomotor", "ieee39_rlgc"])
-    ap.add_argument("--repeats", type=int, default=3, help="timed runs per figure (best of)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per measurement (best of)")
+    ap.add_argument("--rounds", type=int, default=2, help="alternate ours / previous this many times (best of)")
     ap.add_argument("--andes-repeats", type=int, default=1)
     ap.add_argument("--no-andes", action="store_true", help="skip the ANDES comparison")
     ap.add_argument("--previous", default=PREVIOUS, help="commit of the implementation to compare with")
@@ -244,10 +257,10 @@ def main() -> None:
     print(f"{'case':22s} {'batch':>5s} {'wall s':>9s} {'CPU s':>9s} {'ms/episode':>11s} {'episodes/s':>11s}"
           + ("" if a.no_previous else f" {'prev ms/ep':>11s} {'speed-up':>8s}"))
     if a.no_previous:
-        rows = throughput(a.cases, a.batches, a.repeats, None, a.cpu)
+        rows = throughput(a.cases, a.batches, a.repeats, a.rounds, None, a.cpu)
     else:
         with checkout(a.previous) as tree:
-            rows = throughput(a.cases, a.batches, a.repeats, tree, a.cpu)
+            rows = throughput(a.cases, a.batches, a.repeats, a.rounds, tree, a.cpu)
     andes = None
     if not a.no_andes:
         andes = {"batches": [1, 64]}
@@ -259,7 +272,7 @@ def main() -> None:
             ow, oc = andes[f"ours_wall_{b}"], andes[f"ours_cpu_{b}"]
             print(f"ours, batch {b:3d}: {1e3 * ow:8.2f} ms/episode wall ({1e3 * oc:.2f} CPU): "
                   f"ANDES / ours = {andes['andes_wall'] / ow:,.0f} (wall), {andes['andes_cpu'] / oc:,.0f} (CPU)")
-    write_results(rows, andes, a.repeats, None if a.no_previous else a.previous)
+    write_results(rows, andes, a.repeats * a.rounds, None if a.no_previous else a.previous)
 
 
 if __name__ == "__main__":
