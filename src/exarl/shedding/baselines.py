@@ -1,8 +1,10 @@
 """What a utility would run without RL, as controllers on the same code path as a policy.
 
 A controller maps the environment's observations to actions, ``act(t, obs) -> actions``
-(K, 3) for K episodes started by ``reset(scenarios)``; :func:`exarl.shedding.evaluation.run`
-drives any of them, a trained policy included (:class:`PolicyController`).
+(K, 3) for K episodes started by ``reset(scenarios)``; ``env_overrides`` are the env arguments
+it needs whatever the policy was trained with (the relay reads every sample, the rules read
+absolute voltages); :func:`exarl.shedding.evaluation.run` drives any of them, a trained policy
+included (:class:`PolicyController`).
 
 - :class:`NoAction` sheds nothing.
 - :class:`UVLSRelay` is a conventional multi-stage undervoltage load-shedding relay at each
@@ -36,7 +38,7 @@ class NoAction:
     """Sheds nothing."""
 
     name = "no action"
-    history = None
+    env_overrides: dict = {}
 
     def reset(self, scenarios: Sequence[Scenario]) -> None:
         self.k = len(scenarios)
@@ -84,6 +86,7 @@ class UVLSRelay:
                  samples_per_step: int = 5, name: str = "UVLS relay"):
         self.stages = tuple(stages)
         self.dt, self.history, self.name = sample_interval, samples_per_step, name
+        self.env_overrides = {"history": samples_per_step, "observe_deviation": False}
         self.pickup = np.array([s.pickup for s in self.stages])
         self.delay = np.array([s.delay for s in self.stages])
         self.block = np.array([s.block for s in self.stages])
@@ -110,7 +113,7 @@ class ShedWhileLow:
     """Shed ``fraction`` per control step at each controlled bus whose voltage is below
     ``level`` pu, from the first step after clearing (told the clearing time)."""
 
-    history = None
+    env_overrides = {"history": 1, "observe_deviation": False}
 
     def __init__(self, level: float = 0.95, fraction: float = 0.2, name: str = "shed while V < 0.95"):
         self.level, self.fraction, self.name = level, fraction, name
@@ -128,7 +131,7 @@ class ShedWhileLow:
 class OpenLoopSchedule:
     """Each episode plays its own schedule: ``shed[i]`` (n_steps, 3) fractions at control steps 0.."""
 
-    history = None
+    env_overrides: dict = {}
 
     def __init__(self, shed: np.ndarray, control_interval: float = 0.1, name: str = "open-loop schedule"):
         self.shed, self.control_interval, self.name = np.asarray(shed, float), control_interval, name
@@ -171,7 +174,7 @@ def refine(total: Sequence[float], step: float = 0.1) -> list[tuple[float, ...]]
 class PolicyController:
     """A trained policy (:class:`exarl.api.LoadedPolicy`) as a controller."""
 
-    history = None
+    env_overrides: dict = {}
 
     def __init__(self, policy, name: str = "policy"):
         self.policy, self.name = policy, name

@@ -4,7 +4,8 @@
 one :class:`CaseResult` per scenario: Eq. 1's total reward, whether every observed bus meets
 the recovery envelope (0.8 / 0.9 / 0.95 pu within 0.33 / 0.5 / 1.5 s of clearing, for good),
 MW shed per controlled bus, and the time after clearing from which each observed bus holds
-0.8 / 0.9 / 0.95 pu. :func:`compare` does it for every controller and writes the table.
+0.8 / 0.9 / 0.95 pu. :func:`best_open_loop` searches a schedule per case; :func:`write` saves
+the table (CSV and markdown).
 """
 
 from __future__ import annotations
@@ -62,9 +63,7 @@ def env_kwargs(kwargs: dict) -> dict:
 def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None, traces: bool = False) -> list[CaseResult]:
     """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``;
     with ``traces`` each result keeps its voltage trace (every integration step)."""
-    kwargs = env_kwargs(kwargs or {})
-    if controller.history:
-        kwargs["history"] = controller.history
+    kwargs = {**env_kwargs(kwargs or {}), **controller.env_overrides}
     env = LoadSheddingEnv(num_envs=len(scenarios), record=True, **kwargs)
     obs = env.reset_to(scenarios)
     controller.reset(scenarios)
