@@ -321,6 +321,44 @@ class Case:
         return np.bincount(ld.bus, weights=s.real, minlength=self.n_bus) + 1j * np.bincount(
             ld.bus, weights=s.imag, minlength=self.n_bus)
 
+    def scaled(self, load_scale: float = 1.0, buses=None, gen_scale: float = 1.0,
+               load_offsets=None) -> Case:
+        """A copy at another operating point: the loads at ``buses`` (bus numbers; None =
+        every load) times ``load_scale`` -- P and Q of every ZIP part --, the scheduled P of
+        every generator times ``gen_scale`` (what RLGC's ``4load_perc*`` / ``allload_per*``
+        base cases do; :mod:`exarl.grid.scenario`), and ``load_offsets`` ``(bus, MW, Mvar)``
+        appended as constant-power loads with ID ``"~op"`` (no motor). The copy shares every
+        other array.
+
+        Raises :class:`KeyError` for a bus not in the case and :class:`ValueError` for a
+        scaled bus without an in-service load.
+        """
+        ld, g = self.loads, self.generators
+        if buses is None:
+            sel = np.ones(len(ld), dtype=bool)
+        else:
+            idx = [self.bus_index(b) for b in buses]
+            sel = np.isin(ld.bus, idx)
+            for b, i in zip(buses, idx):
+                if not np.any((ld.bus == i) & ld.status):
+                    raise ValueError(f"case '{self.name}': bus {b} has no in-service load to scale")
+        f = np.where(sel, float(load_scale), 1.0)
+        cols = dict(bus=ld.bus, id=ld.id, p=ld.p * f, q=ld.q * f, ip=ld.ip * f, iq=ld.iq * f, g=ld.g * f,
+                    b=ld.b * f, status=ld.status, motor_fraction=ld.motor_fraction)
+        if load_offsets:
+            n = len(load_offsets)
+            extra = dict(bus=np.array([self.bus_index(b) for b, _, _ in load_offsets], np.int64),
+                         id=_strs(["~op"] * n), p=np.array([p for _, p, _ in load_offsets], float) / self.base_mva,
+                         q=np.array([q for _, _, q in load_offsets], float) / self.base_mva, ip=np.zeros(n),
+                         iq=np.zeros(n), g=np.zeros(n), b=np.zeros(n), status=np.ones(n, bool),
+                         motor_fraction=np.zeros(n))
+            cols = {k: np.concatenate([v, extra[k]]) for k, v in cols.items()}
+        gens = Generators(**{**vars(g), "p": g.p * float(gen_scale)})
+        return Case(name=self.name, base_mva=self.base_mva, bus_numbers=self.bus_numbers, bus_kind=self.bus_kind,
+                    bus_base_kv=self.bus_base_kv, v0=self.v0, loads=Loads(**cols), shunts=self.shunts,
+                    generators=gens, branches=self.branches, dynamics=self.dynamics, bus_names=self.bus_names,
+                    freq_hz=self.freq_hz, description=self.description, provenance=dict(self.provenance))
+
     # -- our file format ----------------------------------------------------------------
 
     def to_dict(self) -> dict:

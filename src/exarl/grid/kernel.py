@@ -3,7 +3,12 @@ every scenario of the batch over a whole segment.
 
 The scenarios are independent, so the loop is *scenario-outer*: each scenario's steps run
 back to back on its own rows (a GPU port maps one scenario to one thread, with the same
-functions). One step is the modified-Euler (Heun) predictor-corrector of the simulator's
+functions). Scenarios may start from different operating points: the :data:`System` holds
+the coefficients, initial field voltages and mechanical powers, static load admittances
+at the controlled buses and Norton admittances of every operating point of the batch
+(leading axis ``n_op``) and the port networks of every (operating point, topology)
+combination; each scenario reads its own (:func:`_at`, the batch's ``op`` and ``base``).
+One step is the modified-Euler (Heun) predictor-corrector of the simulator's
 docstring, for one scenario ``s``::
 
     V0 = net(x);   f0 = f(x, V0);   xp = x + dt f0
@@ -45,26 +50,29 @@ _TWO_PI = 2.0 * np.pi
 
 #: One family's devices: ``kind`` (n,) model number (:func:`exarl.grid.models.kind`),
 #: ``dev`` (n,) owning generator (exciters, governors; else the device itself), ``off`` /
-#: ``ns`` (n,) first column and number of its states in ``x``, ``coef`` (n, n_c) rows.
+#: ``ns`` (n,) first column and number of its states in ``x``, ``coef`` (n_op, n, n_c) rows
+#: per operating point (:func:`_at`: (n, n_c) of one).
 Family = namedtuple("Family", "kind dev off ns coef")
-#: Port-reduced network, per topology ``t``: ``zg`` (n_topo, n_port, n_gen) sources to
-#: ports, ``znn`` (n_topo, n_nl, n_nl) and ``zpn`` (n_topo, n_port, n_nl) nonlinear-bus
-#: injections to nonlinear buses and ports; port of each generator ``gport``, nonlinear bus
-#: ``nlport``, motor ``mport``; nonlinear bus of each motor ``m_nl`` and controlled bus
-#: ``ctrl_nl``; ``ys_ctrl`` (n_ctrl,) static admittance at the controlled buses;
-#: ``motor_ctrl`` (n_motor,) the controlled bus of each motor (-1: none); ``ygen`` (n_gen,)
-#: Norton admittances.
+#: Port-reduced network, per topology ``t`` (an (operating point, fault) combination):
+#: ``zg`` (n_topo, n_port, n_gen) sources to ports, ``znn`` (n_topo, n_nl, n_nl) and ``zpn``
+#: (n_topo, n_port, n_nl) nonlinear-bus injections to nonlinear buses and ports; port of
+#: each generator ``gport``, nonlinear bus ``nlport``, motor ``mport``; nonlinear bus of
+#: each motor ``m_nl`` and controlled bus ``ctrl_nl``; ``ys_ctrl`` (n_op, n_ctrl) static
+#: admittance at the controlled buses; ``motor_ctrl`` (n_motor,) the controlled bus of each
+#: motor (-1: none); ``ygen`` (n_op, n_gen) Norton admittances (one operating point's:
+#: (n_ctrl,), (n_gen,)).
 Network = namedtuple("Network", "zg znn zpn gport nlport mport m_nl ctrl_nl ys_ctrl motor_ctrl ygen")
-#: The case: families ``gen``, ``exc``, ``gov``, ``mot``; ``efd0`` / ``pm0`` (n_gen,) the
-#: field voltage and mechanical power of machines without exciter / governor; ``net``;
-#: step ``dt``; ``nl_iters``; ``base_mva``.
+#: The case: families ``gen``, ``exc``, ``gov``, ``mot``; ``efd0`` / ``pm0`` (n_op, n_gen)
+#: the field voltage and mechanical power of machines without exciter / governor (one
+#: operating point's: (n_gen,)); ``net``; step ``dt``; ``nl_iters``; ``base_mva``.
 System = namedtuple("System", "gen exc gov mot efd0 pm0 net dt nl_iters base_mva")
 #: Per-scenario state, leading axis B: ``x`` (B, n_x), motor discrete variables ``d``
 #: (B, n_motor, n_d), reported port voltages ``v`` (B, n_port), nonlinear-bus solution
 #: ``vnl`` (B, n_nl), motor bus angle ``theta0`` (B, n_motor), ``online`` (B, n_ctrl)
 #: load fractions, ``diverged`` / ``diverged_at`` (B,), topology of the last step ``topo``,
-#: fault steps ``k_on`` / ``k_off`` and topology while faulted ``code`` (B,).
-Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k_on k_off code")
+#: fault steps ``k_on`` / ``k_off``, topology while faulted ``code`` and otherwise ``base``,
+#: operating point ``op`` (B,).
+Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k_on k_off code base op")
 #: Traces of one segment, (B, n_steps, .): port voltages ``v`` at ``rport``, generator
 #: ``omega`` (pu speed) and ``delta`` (rad), output ``pe`` (P + jQ), motor ``motor`` (MW + jMvar).
 Record = namedtuple("Record", "rport v omega delta pe motor")
@@ -75,6 +83,23 @@ Record = namedtuple("Record", "rport v omega delta pe motor")
 #: ``aug`` (n_nl, n_nl + 1); per motor the weights ``w`` (., 2), voltage terms ``vt`` (., 3)
 #: and ``|V|`` ``vm``, bus angle ``th0`` and frequency ``fb``; ``vt_ok``: ``vt`` is for ``vn``.
 _Work = namedtuple("_Work", "e rot efd pm omega xp f0 f1 xprev vp vn vlin ynl iv aug w vt vm th0 fb vt_ok")
+
+
+@jit
+def _family_at(f, o):
+    """Family ``f`` at operating point ``o`` (its coefficient rows, a view)."""
+    return Family(f.kind, f.dev, f.off, f.ns, f.coef[o])
+
+
+@jit
+def _at(m, o):
+    """The :data:`System` ``m`` at operating point ``o``: the per-operating-point arrays
+    replaced by views of row ``o`` (what every function below takes as ``m``)."""
+    n = m.net
+    net = Network(n.zg, n.znn, n.zpn, n.gport, n.nlport, n.mport, n.m_nl, n.ctrl_nl, n.ys_ctrl[o], n.motor_ctrl,
+                  n.ygen[o])
+    return System(_family_at(m.gen, o), _family_at(m.exc, o), _family_at(m.gov, o), _family_at(m.mot, o),
+                  m.efd0[o], m.pm0[o], net, m.dt, m.nl_iters, m.base_mva)
 
 
 def work(m: System, n_x: int) -> _Work:
@@ -237,7 +262,7 @@ def _failed(x, v):
 def _step(m, b, s, k, wk):
     """One modified-Euler step of scenario ``s`` from step index ``k`` (module docstring)."""
     x, d, online, dt, mo = b.x[s], b.d[s], b.online[s], m.dt, m.mot
-    t = b.code[s] if b.k_on[s] <= k < b.k_off[s] else 0
+    t = b.code[s] if b.k_on[s] <= k < b.k_off[s] else b.base[s]
     changed = t != b.topo[s]
     b.topo[s] = t
     _motor_weights(m, d, online, wk.w)
@@ -334,13 +359,14 @@ def _compile(digest: str):
         digest  # noqa: B018 (in the cache key)
         record = rec.v.shape[1] == n_steps
         for s in range(b.x.shape[0]):
+            ms = _at(m, b.op[s])
             _copy(b.vnl[s], wk.vn)
             wk.vt_ok[0] = False
             for i in range(n_steps):
                 if not b.diverged[s]:
-                    _step(m, b, s, k0 + i, wk)
+                    _step(ms, b, s, k0 + i, wk)
                 if record:
-                    _record(m, b, s, i, rec, wk)
+                    _record(ms, b, s, i, rec, wk)
             _copy(wk.vn, b.vnl[s])
 
     @entry
@@ -350,10 +376,11 @@ def _compile(digest: str):
         passes."""
         digest  # noqa: B018
         for s in range(b.x.shape[0]):
+            ms = _at(m, b.op[s])
             x, online = b.x[s], b.online[s]
-            _motor_weights(m, b.d[s], online, wk.w)
+            _motor_weights(ms, b.d[s], online, wk.w)
             wk.vt_ok[0] = False
-            _network(m, b.topo[s], x, b.d[s], online, iters, True, wk)
+            _network(ms, b.topo[s], x, b.d[s], online, iters, True, wk)
             _copy(wk.vp, b.v[s])
             _copy(wk.vn, b.vnl[s])
             for j in range(len(m.mot.kind)):
@@ -365,7 +392,7 @@ def _compile(digest: str):
         """``out`` (B, n_motor) complex: every motor's P + jQ (pu) at the voltages ``b.v``."""
         digest  # noqa: B018
         for s in range(b.x.shape[0]):
-            _motor_power(m, b.x[s], b.d[s], b.v[s], b.online[s], wk.w, out[s])
+            _motor_power(_at(m, b.op[s]), b.x[s], b.d[s], b.v[s], b.online[s], wk.w, out[s])
 
     return advance, initial_solve, motor_power
 

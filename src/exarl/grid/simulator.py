@@ -11,6 +11,15 @@ with the network solved at both stages, as in GridPACK's ``dsf`` (PSS/E-style
 This class sets a case up (power flow, model parameters, initial states, port-reduced
 network per topology) and keeps the batch's state; the stepping is the compiled
 :mod:`exarl.grid.kernel`, one call per :meth:`advance` for the whole batch and segment.
+
+Operating points: a scenario may scale the loads, the A/C motors' share and the
+generation (:mod:`exarl.grid.scenario`). Every distinct operating point of a batch gets
+its own power flow, initial state, model coefficients, static load admittances and port
+networks (per fault topology), set up at the first :meth:`reset` that needs it and kept;
+the kernel runs once per operating point of the batch on that point's scenarios. The
+case's own operating point is set up at construction and is the only one a batch of
+default scenarios touches. :attr:`initial_load_pu` holds each scenario's initial load at
+the controlled buses.
 The state of device ``j`` of a model type occupies ``len(STATES)`` consecutive rows of
 ``x`` (n_x, B) (:meth:`state_rows`).
 
@@ -28,21 +37,23 @@ voltage exceeds 5 pu is flagged in ``diverged`` and frozen; the others go on.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from exarl.grid import kernel
 from exarl.grid.case import Case
-from exarl.grid.errors import CaseError
+from exarl.grid.errors import CaseError, PowerFlowError
 from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, LOADS, kind
 from exarl.grid.models.base import build_params
 from exarl.grid.network import BOLTED_FAULT, PortNetwork
-from exarl.grid.powerflow import solve_power_flow
+from exarl.grid.powerflow import PowerFlowResult, solve_power_flow
 from exarl.grid.psse import MODEL_KIND
-from exarl.grid.scenario import Scenario
+from exarl.grid.scenario import OperatingPoint, Scenario
 
 __all__ = ["Simulator", "Scenario"]
 
@@ -78,6 +89,43 @@ class _Block:
         """Write the model's initial states ``xi`` (ns, n, 1) into ``x0`` (n_x, 1)."""
         for k in range(self.ns):
             x0[self.rows(k), 0] = xi[k, :, 0]
+
+    def fresh(self) -> _Block:
+        """A copy with its own parameter arrays (``init`` writes derived ones into ``p``)."""
+        return dataclasses.replace(self, p={k: np.array(v, copy=True) for k, v in self.p.items()})
+
+
+@dataclass
+class _Setup:
+    """One operating point's set-up: its case and power flow, the models' parameters and
+    initial states, the static load admittances and the port network, with the kernel's
+    network matrices of the fault topologies seen so far (``topo_keys``: -1 = pre/post-fault,
+    else a fault bus index)."""
+
+    op: OperatingPoint
+    case: Case
+    pf: PowerFlowResult
+    blocks_gen: list
+    blocks_exc: list
+    blocks_gov: list
+    blocks_mot: list
+    x0: np.ndarray = None
+    """(n_x, 1) initial state."""
+    d0: np.ndarray = None
+    """(n_motor, n_d) initial motor discrete variables."""
+    efd0: np.ndarray = None
+    pm0: np.ndarray = None
+    ygen: np.ndarray = None
+    """(n_gen, 1) generator Norton admittances (pu system base)."""
+    p_load0: np.ndarray = None
+    """(n_bus,) initial load P per bus (pu system base)."""
+    init_warnings: list = field(default_factory=list)
+    ports: dict = None
+    net: PortNetwork = None
+    families: tuple = None
+    topo_keys: list = field(default_factory=lambda: [-1])
+    zcache: dict = field(default_factory=dict)
+    """topology key -> (zg, znn, zpn) of the kernel's network."""
 
 
 def _family(blocks: Sequence[_Block], by_dev: bool = False) -> kernel.Family:
@@ -151,17 +199,27 @@ class Simulator:
         self._record = record is not False and record is not None
         self.record_buses = rec
         self._build_blocks({k.upper(): dict(v) for k, v in (overrides or {}).items()})
-        self._init_machines()
-        ybus_load = self._init_loads()
-        self._build_network(ybus_load)
+        self._build_ports()
+        self._ybus = case.ybus()
+        self._setups: OrderedDict[OperatingPoint, _Setup] = OrderedDict()
+        default = self._setup(OperatingPoint(), self.pf)
+        self._default = default
+        # the case's own operating point, as before operating points existed
+        self.x0, self._d0, self._efd0, self._pm0 = default.x0, default.d0, default.efd0, default.pm0
+        self._ygen, self.p_load0, self.net = default.ygen, default.p_load0, default.net
+        self.init_warnings = default.init_warnings
         self.reset([Scenario()] * self.B)
+
+    #: operating points kept set up (the case's own always; the least recently used go first)
+    MAX_OPERATING_POINTS = 64
 
     # ------------------------------------------------------------------------------------
     # set-up
     # ------------------------------------------------------------------------------------
 
     def _build_blocks(self, overrides: dict) -> None:
-        """Model blocks of the machines, their controls and the motors; state rows."""
+        """Model blocks of the machines, their controls and the motors, with the dyr
+        parameters (each operating point initialises its own copies); state rows."""
         case, g = self.case, self.case.generators
         on = np.flatnonzero(g.status)
         self.gen_bus, self.gen_ids, self.mbase = g.bus[on], g.id[on], g.mbase[on].astype(float)
@@ -232,63 +290,116 @@ class Simulator:
                 out.append((name, [r for r, _ in keep], [li for _, li in keep]))
         return out
 
-    def _init_machines(self) -> None:
+    def _operating_case(self, op: OperatingPoint) -> Case:
+        """The case at operating point ``op`` (loads, generation; :meth:`Case.scaled`)."""
+        if op.load_scale == 1.0 and op.gen_scale == 1.0 and op.load_offsets is None:
+            return self.case
+        buses = op.scaled_buses if op.load_scale != 1.0 else None
+        try:
+            return self.case.scaled(op.load_scale, buses, op.gen_scale, op.load_offsets)
+        except (KeyError, ValueError) as e:
+            raise ValueError(f"operating point {op.describe()}: {e.args[0]}") from None
+
+    def _setup(self, op: OperatingPoint, pf: PowerFlowResult | None = None) -> _Setup:
+        """Power flow, initial states, load admittances and port network of ``op``."""
+        case = self._operating_case(op)
+        if pf is None:
+            try:
+                pf = solve_power_flow(case)
+            except PowerFlowError:
+                try:
+                    pf = solve_power_flow(case, flat_start=True)
+                except PowerFlowError as e:
+                    raise PowerFlowError(f"operating point {op.describe()}: {e} (also from a flat start)",
+                                         max_mismatch=e.max_mismatch, bus=e.bus, iterations=e.iterations) from None
+        st = _Setup(op, case, pf, [b.fresh() for b in self._blocks_gen], [b.fresh() for b in self._blocks_exc],
+                    [b.fresh() for b in self._blocks_gov], [b.fresh() for b in self._blocks_mot])
+        try:
+            self._init_machines(st)
+            ybus_load = self._init_loads(st)
+        except CaseError as e:
+            if op.is_default:
+                raise
+            raise CaseError(f"at operating point {op.describe()}: {e}") from None
+        self._build_network(st, ybus_load)
+        return st
+
+    def _init_machines(self, st: _Setup) -> None:
         """Initial machine, exciter and governor states from the power flow; Norton admittances."""
-        sb, v0, n_gen = self.case.base_mva, self.pf.v, len(self.gen_bus)
-        s_gen = self.pf.s_gen[np.flatnonzero(self.case.generators.status)]
-        self.x0 = np.zeros((self.n_x, 1))
+        sb, v0, n_gen = st.case.base_mva, st.pf.v, len(self.gen_bus)
+        s_gen = st.pf.s_gen[np.flatnonzero(st.case.generators.status)]
+        st.x0 = np.zeros((self.n_x, 1))
         efd0, pm0 = np.full((n_gen, 1), np.nan), np.full((n_gen, 1), np.nan)
-        self._ygen = np.zeros((n_gen, 1), complex)   # Norton admittance, system base
-        for b in self._blocks_gen:
+        st.ygen = np.zeros((n_gen, 1), complex)   # Norton admittance, system base
+        for b in st.blocks_gen:
             if hasattr(b.model, "check"):
                 bad = b.model.check(b.p)
                 if bad:
                     raise CaseError("; ".join(f"{b.where[i]}: {m}" for i, m in bad), record=b.model.NAME)
             s = (s_gen[b.dev] * sb / self.mbase[b.dev])[:, None]
             xi, e0, p0 = b.model.init(b.p, v0[self.gen_bus[b.dev]][:, None], s)
-            b.place(self.x0, xi)
+            b.place(st.x0, xi)
             efd0[b.dev] = np.nan if e0 is None else e0
             pm0[b.dev] = p0
-            self._ygen[b.dev] = b.model.admittance(b.p) * (self.mbase[b.dev] / sb)[:, None]
+            st.ygen[b.dev] = b.model.admittance(b.p) * (self.mbase[b.dev] / sb)[:, None]
         vm0 = np.abs(v0)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            for b in self._blocks_exc:
+            for b in st.blocks_exc:
                 if np.any(np.isnan(efd0[b.dev])):
                     raise CaseError(f"{b.model.NAME} on a machine without field (GENCLS)", record=b.model.NAME)
-                b.place(self.x0, b.model.init(b.p, efd0[b.dev], vm0[self.gen_bus[b.dev]][:, None], b.where))
-            for b in self._blocks_gov:
-                b.place(self.x0, b.model.init(b.p, pm0[b.dev], b.where))
-        self.init_warnings = [str(w.message) for w in caught]
-        self._efd0, self._pm0 = efd0[:, 0], pm0[:, 0]
+                b.place(st.x0, b.model.init(b.p, efd0[b.dev], vm0[self.gen_bus[b.dev]][:, None], b.where))
+            for b in st.blocks_gov:
+                b.place(st.x0, b.model.init(b.p, pm0[b.dev], b.where))
+        st.init_warnings = [str(w.message) for w in caught]
+        st.efd0, st.pm0 = efd0[:, 0], pm0[:, 0]
 
-    def _init_loads(self) -> np.ndarray:
+    def _init_loads(self, st: _Setup) -> np.ndarray:
         """Initial motor states and discrete variables; returns the static load admittance
-        per bus (n_bus,) complex (the motors' initial consumption taken out)."""
-        case, ld, sb = self.case, self.case.loads, self.case.base_mva
-        vm0 = np.abs(self.pf.v)
+        per bus (n_bus,) complex (the motors' initial consumption taken out).
+
+        ``motor_share_scale`` multiplies each motor's initial P (``motor_fraction`` times
+        its load's P) at the scaled buses; the bus's load stays, so its static part takes
+        the difference (it must keep P >= 0)."""
+        case, ld, sb, op = st.case, st.case.loads, st.case.base_mva, st.op
+        vm0 = np.abs(st.pf.v)
         vb = vm0[ld.bus]
         s_load = ((ld.p + 1j * ld.q) + (ld.ip + 1j * ld.iq) * vb + (ld.g - 1j * ld.b) * vb ** 2) * ld.status.astype(bool)
         s_static = s_load.copy()
-        n_d = max([len(b.model.DISCRETE) for b in self._blocks_mot], default=0)
-        self._d0 = np.zeros((self.n_motor, n_d))
+        n_d = max([len(b.model.DISCRETE) for b in st.blocks_mot], default=0)
+        st.d0 = np.zeros((self.n_motor, n_d))
+        share = op.motor_share_scale
+        scaled = (np.ones(len(ld), bool) if op.scaled_buses is None
+                  else np.isin(ld.bus, [case.bus_index(b) for b in op.scaled_buses]))
         k = 0
-        for b in self._blocks_mot:
+        for b in st.blocks_mot:
             pmot = ld.motor_fraction[b.dev] * s_load[b.dev].real
+            if share != 1.0:
+                pmot = np.where(scaled[b.dev], pmot * share, pmot)
             q_m = pmot * np.tan(np.arccos(np.clip(b.p["CompPF"][:, 0], 1e-6, 1.0)))
             xi, d = b.model.init(b.p, (pmot + 0j)[:, None], vm0[ld.bus[b.dev]][:, None], sb, b.where)
-            b.place(self.x0, xi)
-            self._d0[k:k + b.n, :d.shape[1]] = d
+            b.place(st.x0, xi)
+            st.d0[k:k + b.n, :d.shape[1]] = d
             s_static[b.dev] -= pmot + 1j * q_m
             k += b.n
-        ystatic = np.conj(s_static) / vm0[ld.bus] ** 2
         nb = case.n_bus
-        self.p_load0 = np.bincount(ld.bus, weights=s_load.real, minlength=nb)  # initial P per bus (pu)
+        if share != 1.0:
+            p_static = np.bincount(ld.bus, weights=s_static.real, minlength=nb)
+            p_all = np.bincount(ld.bus, weights=s_load.real, minlength=nb)
+            bad = np.flatnonzero(p_static < -1e-12 * np.maximum(np.abs(p_all), 1.0))
+            if len(bad):
+                b0 = bad[0]
+                raise ValueError(
+                    f"operating point {op.describe()}: the motors at bus {int(case.bus_numbers[b0])} would draw "
+                    f"{(p_all[b0] - p_static[b0]) * sb:.1f} MW of the bus's {p_all[b0] * sb:.1f} MW load "
+                    f"(Scenario.motor_share_scale too large)")
+        ystatic = np.conj(s_static) / vm0[ld.bus] ** 2
+        st.p_load0 = np.bincount(ld.bus, weights=s_load.real, minlength=nb)  # initial P per bus (pu)
         return (np.bincount(ld.bus, weights=ystatic.real, minlength=nb)
                 + 1j * np.bincount(ld.bus, weights=ystatic.imag, minlength=nb))
 
-    def _build_network(self, ybus_load: np.ndarray) -> None:
-        """Ports (injections, observed and recorded buses) and the port-reduced network."""
+    def _build_ports(self) -> None:
+        """Ports (injections, observed and recorded buses); the same at every operating point."""
         nl_bus = np.unique(np.concatenate([self.motor_bus, self.controlled]))
         inj = list(dict.fromkeys(list(self.gen_bus) + list(nl_bus)))
         ports = list(dict.fromkeys(inj + list(self.observe) + list(self.record_buses)))
@@ -301,70 +412,159 @@ class Simulator:
         self._nl_inj = np.array([inj.index(b) for b in nl_bus], int)
         self._cg = np.zeros((len(inj), len(self.gen_bus)))
         self._cg[[pos[b] for b in self.gen_bus], np.arange(len(self.gen_bus))] = 1.0
-        self._ports = dict(
+        self._port_index = dict(
             gport=np.array([pos[b] for b in self.gen_bus], np.int64),
             nlport=np.array([pos[b] for b in nl_bus], np.int64),
             mport=np.array([pos[b] for b in self.motor_bus], np.int64),
             m_nl=np.array([nlpos[b] for b in self.motor_bus], np.int64),
-            ctrl_nl=np.array([nlpos[b] for b in self.controlled], np.int64),
-            ys_ctrl=np.ascontiguousarray(ybus_load[self.controlled], complex),
-            motor_ctrl=np.array([ctrl_index.get(b, -1) for b in self.motor_bus], np.int64),
-            ygen=np.ascontiguousarray(self._ygen[:, 0]))
-        y = self.case.ybus() + np.diag(ybus_load)
-        np.add.at(y, (self.gen_bus, self.gen_bus), self._ygen[:, 0])
-        self.net = PortNetwork(y, self.port_bus, self.inj_bus)
-        self._topo_keys = [-1]
-        self._families = (_family(self._blocks_gen, by_dev=True), _family(self._blocks_exc),
-                          _family(self._blocks_gov), _family(self._blocks_mot))
+            ctrl_nl=np.array([nlpos[b] for b in self.controlled], np.int64))
+        self._motor_ctrl = np.array([ctrl_index.get(b, -1) for b in self.motor_bus], np.int64)
 
-    def _system(self) -> kernel.System:
-        """The kernel's description of the case, with one network per topology key."""
-        zs = [self.net.z(k, self.fault_admittance) for k in self._topo_keys]
-        # generator sources straight to port voltages: Zg = Z[:, inj] C_g diag(y_gen)
-        zg = np.stack([(z @ self._cg) * self._ygen[:, 0] for z in zs])
-        znn = np.stack([z[np.ix_(self._ports["nlport"], self._nl_inj)] for z in zs])
-        zpn = np.stack([z[:, self._nl_inj] for z in zs])
-        net = kernel.Network(np.ascontiguousarray(zg), np.ascontiguousarray(znn), np.ascontiguousarray(zpn),
-                             **self._ports)
-        return kernel.System(*self._families, self._efd0, self._pm0, net, self.dt, self.nl_iters,
-                             float(self.case.base_mva))
+    def _build_network(self, st: _Setup, ybus_load: np.ndarray) -> None:
+        """The port-reduced network and the kernel's model families of an operating point."""
+        st.ports = dict(**self._port_index,
+                        ys_ctrl=np.ascontiguousarray(ybus_load[self.controlled], complex),
+                        motor_ctrl=self._motor_ctrl, ygen=np.ascontiguousarray(st.ygen[:, 0]))
+        y = self._ybus + np.diag(ybus_load)
+        np.add.at(y, (self.gen_bus, self.gen_bus), st.ygen[:, 0])
+        st.net = PortNetwork(y, self.port_bus, self.inj_bus)
+        st.families = (_family(st.blocks_gen, by_dev=True), _family(st.blocks_exc),
+                       _family(st.blocks_gov), _family(st.blocks_mot))
+
+    def _z(self, st: _Setup, key: int) -> tuple:
+        """``(zg, znn, zpn)`` of operating point ``st`` in topology ``key`` (memoised)."""
+        if key not in st.zcache:
+            z = st.net.z(key, self.fault_admittance)
+            # generator sources straight to port voltages: Zg = Z[:, inj] C_g diag(y_gen)
+            st.zcache[key] = ((z @ self._cg) * st.ygen[:, 0], z[np.ix_(st.ports["nlport"], self._nl_inj)],
+                              z[:, self._nl_inj])
+        return st.zcache[key]
+
+    def _system(self, setups: Sequence[_Setup]) -> tuple[kernel.System, list[int]]:
+        """The kernel's description of the operating points ``setups`` of a batch (their
+        arrays stacked, in this order) with one network per (operating point, topology key);
+        returns it and the first topology index of each operating point."""
+        zs, first = [], []
+        for st in setups:
+            first.append(len(zs))
+            zs.extend(self._z(st, k) for k in st.topo_keys)
+        zg, znn, zpn = (np.ascontiguousarray(np.stack([z[i] for z in zs])) for i in range(3))
+
+        def stack(arrays):
+            return np.ascontiguousarray(np.stack(arrays))
+
+        ports = dict(self._port_index, motor_ctrl=self._motor_ctrl,
+                     ys_ctrl=stack([st.ports["ys_ctrl"] for st in setups]),
+                     ygen=stack([st.ports["ygen"] for st in setups]))
+        net = kernel.Network(zg, znn, zpn, **ports)
+        fams = [kernel.Family(*setups[0].families[f][:4], stack([st.families[f].coef for st in setups]))
+                for f in range(4)]
+        sys_ = kernel.System(*fams, stack([st.efd0 for st in setups]), stack([st.pm0 for st in setups]), net,
+                             self.dt, self.nl_iters, float(self.case.base_mva))
+        return sys_, first
+
+    def _operating_point(self, op: OperatingPoint) -> _Setup:
+        """The set-up of ``op`` (cached; the least recently used beyond
+        :attr:`MAX_OPERATING_POINTS` are dropped, never the case's own)."""
+        if op.is_default:
+            return self._default
+        st = self._setups.get(op)
+        if st is None:
+            st = self._setups[op] = self._setup(op)
+            while len(self._setups) > self.MAX_OPERATING_POINTS:
+                self._setups.popitem(last=False)
+        else:
+            self._setups.move_to_end(op)
+        return st
+
+    def power_flow(self, scenario: Scenario | OperatingPoint | None = None) -> PowerFlowResult:
+        """The power flow of a scenario's operating point (None: the case's own, :attr:`pf`);
+        solved and set up on first use."""
+        if scenario is None:
+            return self.pf
+        op = scenario.operating_point if isinstance(scenario, Scenario) else scenario
+        return self._operating_point(op).pf
 
     # ------------------------------------------------------------------------------------
     # public API
     # ------------------------------------------------------------------------------------
 
     def reset(self, scenarios: Sequence[Scenario]) -> dict:
-        """Start ``B`` new episodes at t = 0 from the power-flow point; returns observations."""
+        """Start ``B`` new episodes at t = 0, each from the power flow of its operating point
+        (:attr:`Scenario.operating_point`); returns observations.
+
+        Each distinct operating point of the batch has its own power flow, initial state,
+        static load admittances, model coefficients and port networks (one per fault
+        topology), set up on first use and kept (:meth:`power_flow`); the case's own
+        operating point is set up once, at construction. Raises
+        :class:`~exarl.grid.errors.PowerFlowError` naming the operating point when its
+        power flow does not converge (from the case's solution nor from a flat start),
+        :class:`ValueError` for a scaled bus the case does not have or a motor share above
+        a bus's load.
+        """
         scenarios = list(scenarios)
         if len(scenarios) != self.B:
             raise ValueError(f"reset needs {self.B} scenarios (the batch size), got {len(scenarios)}")
+        groups: dict[OperatingPoint, list[int]] = {}
+        setups: dict[OperatingPoint, _Setup] = {}
+        for i, s in enumerate(scenarios):
+            op = s.operating_point
+            if op not in setups:
+                try:
+                    setups[op] = self._operating_point(op)
+                except PowerFlowError as e:
+                    raise PowerFlowError(f"scenario {i}: {e}", max_mismatch=e.max_mismatch, bus=e.bus,
+                                         iterations=e.iterations) from None
+                except CaseError as e:
+                    raise CaseError(f"scenario {i}: {e}") from None
+                except ValueError as e:
+                    raise ValueError(f"scenario {i}: {e}") from None
+            groups.setdefault(op, []).append(i)
         self.scenarios = scenarios
         codes, k_on, k_off = [], [], []
         for s in scenarios:
+            keys = setups[s.operating_point].topo_keys
             if s.has_fault:
                 fb = self.case.bus_index(int(s.fault_bus))
-                if fb not in self._topo_keys:
-                    self._topo_keys.append(fb)
-                codes.append(self._topo_keys.index(fb))
+                if fb not in keys:
+                    keys.append(fb)
+                codes.append(keys.index(fb))
                 k_on.append(int(round(s.fault_start / self.dt)))
                 k_off.append(int(round(s.fault_end / self.dt)))
             else:
                 codes.append(0)
                 k_on.append(-1)
                 k_off.append(-1)
-        self._sys = self._system()
-        code, k_on, k_off = (np.array(a, np.int64) for a in (codes, k_on, k_off))
-        B, n_port, n_nl = self.B, len(self.port_bus), len(self._ports["nlport"])
+        order = list(groups)
+        self._sys, first = self._system([setups[op] for op in order])
+        self._ops = order
+        op_index = np.empty(self.B, np.int64)
+        for j, op in enumerate(order):
+            op_index[groups[op]] = j
+        base = np.array(first, np.int64)[op_index]
+        code = np.array(codes, np.int64) + base
+        k_on, k_off = (np.array(a, np.int64) for a in (k_on, k_off))
+        B, n_port, n_nl = self.B, len(self.port_bus), len(self._port_index["nlport"])
         self.k = 0
-        self._x = np.ascontiguousarray(np.repeat(self.x0.T, B, axis=0))
+        if len(order) == 1:
+            st = setups[order[0]]
+            self._x = np.ascontiguousarray(np.repeat(st.x0.T, B, axis=0))
+            d = np.ascontiguousarray(np.repeat(st.d0[None], B, axis=0))
+        else:
+            self._x = np.empty((B, self.n_x))
+            d = np.empty((B,) + self._d0.shape)
+            for op in order:
+                self._x[groups[op]] = setups[op].x0[:, 0]
+                d[groups[op]] = setups[op].d0
         self.online = np.ones((len(self.controlled), B))
         self.diverged = np.zeros(B, bool)
         self.diverged_at = np.full(B, np.nan)
         self._batch = kernel.Batch(
-            x=self._x, d=np.ascontiguousarray(np.repeat(self._d0[None], B, axis=0)), v=np.zeros((B, n_port), complex),
+            x=self._x, d=d, v=np.zeros((B, n_port), complex),
             vnl=np.zeros((B, n_nl), complex), theta0=np.zeros((B, self.n_motor)),
             online=np.ones((B, len(self.controlled))), diverged=self.diverged, diverged_at=self.diverged_at,
-            topo=np.where((k_on <= 0) & (0 < k_off), code, 0), k_on=k_on, k_off=k_off, code=code)
+            topo=np.where((k_on <= 0) & (0 < k_off), code, base), k_on=k_on, k_off=k_off, code=code, base=base,
+            op=op_index)
         self._work = kernel.work(self._sys, self.n_x)
         if not hasattr(self, "_kernels"):      # the argument types are the same at every reset
             s, b, w = self._sys, self._batch, self._work
@@ -372,9 +572,23 @@ class Simulator:
                              kernel.entry(kernel.initial_solve, s, b, 0, w),
                              kernel.entry(kernel.motor_power, s, b, w, np.zeros((self.B, self.n_motor), complex)))
         self._kernels[1](self._sys, self._batch, max(self.nl_iters, 8), self._work)
-        self.init_mismatch = float(np.max(np.abs(self.v - self.pf.v[self.port_bus][:, None])))
+        self._initial_load = np.empty((B, len(self.controlled)))
+        mismatch = 0.0
+        for op in order:
+            st, idx = setups[op], groups[op]
+            mismatch = max(mismatch, float(np.max(np.abs(self._batch.v[idx] - st.pf.v[self.port_bus]))))
+            self._initial_load[idx] = st.p_load0[self.controlled]
+        self.init_mismatch = mismatch
         self._trace = [] if self._record else None
         return self.observation()
+
+    @property
+    def initial_load_pu(self) -> np.ndarray:
+        """Initial load P of the controlled buses, (B, n_controlled), pu on the system base
+        (``case.base_mva``), for each scenario of the last :meth:`reset` at its operating
+        point: every load of the bus (motor and static part) at the power-flow voltage --
+        what :meth:`shed` fractions are fractions of. A copy."""
+        return self._initial_load.copy()
 
     @property
     def t(self) -> float:
