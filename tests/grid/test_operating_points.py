@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -198,6 +199,20 @@ def test_initial_load_pu(rlgc):
     assert sim.initial_load_pu[0, 0] == 5.0                                   # a copy
 
 
+def test_initialisation_notes_are_warned_once(rlgc):
+    """At 120 % of every load and generation, gen 30's GAST starts beyond VMAX and its EXDC1
+    beyond VRMAX: the models move the limits (as at the case's own point) and say so."""
+    sim = Simulator(rlgc, batch=1)
+    assert sim.init_warnings == []
+    s = Scenario(**operating_point("allload", 1.2))
+    with pytest.warns(UserWarning, match=r"operating point load_scale=1\.2 gen_scale=1\.2 at every bus: initial "
+                                         r"state: EXDC1 .*GAST .*VMAX moved"):
+        sim.reset([s])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sim.reset([s])                                       # set up once: no second warning
+
+
 def test_errors_name_the_operating_point(rlgc):
     sim = Simulator(rlgc, batch=2)
     with pytest.raises(PowerFlowError, match=r"scenario 1: operating point load_scale=2\.0 at every bus: power flow "
@@ -206,6 +221,10 @@ def test_errors_name_the_operating_point(rlgc):
     with pytest.raises(ValueError, match=r"scenario 0: operating point load_scale=1\.1 at buses \(9999,\): .*"
                                          r"no bus 9999"):
         sim.reset([Scenario(load_scale=1.1, scaled_buses=(9999,)), Scenario()])
+    with pytest.raises(ValueError, match=r"motor_share_scale=1\.2 at buses \(504, 9999\): .*no bus 9999"):
+        sim.reset([Scenario(), Scenario(motor_share_scale=1.2, scaled_buses=(504, 9999))])
+    with pytest.raises(ValueError, match=r"motor_share_scale=1\.2 at buses \(1,\): .*bus 1 has no in-service load"):
+        sim.reset([Scenario(), Scenario(motor_share_scale=1.2, scaled_buses=(1,))])
     with pytest.raises(ValueError, match=r"motors at bus 504 would draw 600\.0 MW of the bus's 500\.0 MW load"):
         sim.reset([Scenario(), Scenario(**operating_point("acperc", 3.0))])
     # a failed reset leaves the simulator usable
@@ -219,6 +238,7 @@ def test_errors_name_the_operating_point(rlgc):
 # ---------------------------------------------------------------------------------------
 
 
+@pytest.mark.filterwarnings("ignore:operating point .* initial state")
 @pytest.mark.parametrize("name", list(RLGC_BASE_CASES))
 def test_operating_point_is_the_basecase_file(rlgc, basecases, name):
     """The power flow of ``ieee39_rlgc`` at ``rlgc_base_case(name)`` equals exarl's power flow
@@ -232,6 +252,7 @@ def test_operating_point_is_the_basecase_file(rlgc, basecases, name):
         assert np.abs(factors.v - own.v).max() < 1e-10
 
 
+@pytest.mark.filterwarnings("ignore:operating point .* initial state")
 @pytest.mark.parametrize("name", ["allload_per80", "allload_per90", "allload_per110", "allload_per120"])
 def test_allload_files_hold_psse_solution(rlgc, basecases, name):
     """The ``allload`` files were re-solved in PSS/E (5-decimal |V|, 4-decimal angles): ours

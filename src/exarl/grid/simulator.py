@@ -170,6 +170,11 @@ class Simulator:
         ``{model: {param: value}}`` replacing dyr values for every device of the model.
     nl_iters : int
         Iterations of the motor/shed-load solution per network solve.
+    pf : PowerFlowResult, optional
+        The power flow of the case's own operating point (default: solved here). Other
+        operating points (:class:`~exarl.grid.scenario.Scenario` load, motor-share and
+        generation factors) are solved at their first :meth:`reset` with
+        :func:`~exarl.grid.powerflow.solve_power_flow`'s defaults (:meth:`power_flow`).
     fault_admittance : complex
         Shunt admittance of a bus fault, pu system base (default bolted, ``-j 1e9``;
         ``1 / (rf + j xf)`` reproduces ANDES's ``Fault``).
@@ -302,6 +307,14 @@ class Simulator:
 
     def _setup(self, op: OperatingPoint, pf: PowerFlowResult | None = None) -> _Setup:
         """Power flow, initial states, load admittances and port network of ``op``."""
+        for b in op.scaled_buses or ():
+            try:
+                i = self.case.bus_index(b)
+            except KeyError as e:
+                raise ValueError(f"operating point {op.describe()}: {e.args[0]}") from None
+            if not np.any((self.case.loads.bus == i) & self.case.loads.status):
+                raise ValueError(f"operating point {op.describe()}: case '{self.case.name}': bus {b} has no "
+                                 f"in-service load to scale")
         case = self._operating_case(op)
         if pf is None:
             try:
@@ -465,12 +478,17 @@ class Simulator:
 
     def _operating_point(self, op: OperatingPoint) -> _Setup:
         """The set-up of ``op`` (cached; the least recently used beyond
-        :attr:`MAX_OPERATING_POINTS` are dropped, never the case's own)."""
+        :attr:`MAX_OPERATING_POINTS` are dropped, never the case's own). Warns (once per
+        set-up) with the models' initialisation notes (limits moved to the initial point,
+        :attr:`init_warnings` of the case's own point)."""
         if op.is_default:
             return self._default
         st = self._setups.get(op)
         if st is None:
             st = self._setups[op] = self._setup(op)
+            if st.init_warnings:
+                warnings.warn(f"operating point {op.describe()}: initial state: " + "; ".join(st.init_warnings),
+                              stacklevel=3)
             while len(self._setups) > self.MAX_OPERATING_POINTS:
                 self._setups.popitem(last=False)
         else:
