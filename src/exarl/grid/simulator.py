@@ -15,10 +15,11 @@ network per topology) and keeps the batch's state; the stepping is the compiled
 Operating points: a scenario may scale the loads, the A/C motors' share and the
 generation (:mod:`exarl.grid.scenario`). Every distinct operating point of a batch gets
 its own power flow, initial state, model coefficients, static load admittances and port
-networks (per fault topology), set up at the first :meth:`reset` that needs it and kept;
-the kernel runs once per operating point of the batch on that point's scenarios. The
-case's own operating point is set up at construction and is the only one a batch of
-default scenarios touches. :attr:`initial_load_pu` holds each scenario's initial load at
+networks (per fault topology), set up at the first :meth:`reset` that needs it and kept
+(:meth:`power_flow`). One kernel call still covers the whole batch: its System stacks the
+batch's operating points and each scenario reads its own. The case's own operating point
+is set up at construction and is the only one a batch of default scenarios touches (its
+numbers are those of a simulator without operating points, bit for bit). :attr:`initial_load_pu` holds each scenario's initial load at
 the controlled buses.
 The state of device ``j`` of a model type occupies ``len(STATES)`` consecutive rows of
 ``x`` (n_x, B) (:meth:`state_rows`).
