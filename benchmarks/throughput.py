@@ -1,15 +1,19 @@
 """Single-process training throughput on Pendulum-v1 (MLP [16], N = 4, b = 1).
 
-Three contenders in one run, interleaved over several rounds (the machine is shared and noisy;
-ratios are taken per round, and the median is reported):
+Three contenders in one run, interleaved over several rounds (the machine is shared and noisy:
+ratios are taken per round and the median is reported):
 
-* ``bare``  — a plain loop stepping ``gym.make("Pendulum-v1")`` with the same numpy policy
-  (one forward per step, no learning, no bookkeeping): the ceiling of a naive trainer;
-* ``exarl`` — ``exarl.train`` (the code behind ``exarl train``), whole call timed;
-* ``sb3``   — sb3-contrib ARS with identical hyperparameters, ``learn()`` timed.
+* ``plain`` -- what a user would write without exarl: ``gym.make("Pendulum-v1")`` stepped one
+  episode at a time by a numpy MLP ``W2 @ tanh(W1 @ o + b1)``, nothing else (no learning, no
+  bookkeeping), for as many episodes as exarl's run has (iterations x 2N);
+* ``exarl`` -- ``exarl.train`` (the code behind ``exarl train``), the whole call timed: set-up,
+  rollouts, updates, metrics, checkpoints;
+* ``sb3``   -- sb3-contrib ARS with the same hyperparameters, ``learn()`` timed (1 torch thread).
 
-Targets: exarl >= 0.8 x bare and >= 8 x sb3.   Run: ``python benchmarks/throughput.py``
-(needs ``pip install -e '.[bench]'``). Writes benchmarks/results/throughput.{csv,md}.
+Targets: exarl >= 1.0 x plain and >= 10 x sb3.   Run: ``python benchmarks/throughput.py``
+(sb3 needs ``pip install -e '.[bench]'``; ``--no-sb3`` leaves it out). Writes
+benchmarks/results/throughput.{csv,md}. Wall-clock steps/s are the result; process CPU seconds
+are recorded beside them (less sensitive to other jobs on the machine) as a check.
 """
 
 from __future__ import annotations
@@ -24,78 +28,98 @@ import gymnasium as gym
 import numpy as np
 
 import exarl
-from exarl.policies import ActionHead, make_policy
 
 RESULTS = Path(__file__).parent / "results"
+N_DIRECTIONS, EPISODE_STEPS = 4, 200
 
 
-def bare_loop(steps: int) -> float:
+def plain_loop(episodes: int) -> tuple[int, float, float]:
+    """(env steps, wall s, CPU s) of ``episodes`` Pendulum episodes driven by a numpy MLP [16]."""
+    wall, cpu = time.perf_counter(), time.process_time()
     env = gym.make("Pendulum-v1")
-    head = ActionHead(env.action_space)
-    policy = make_policy("mlp", 3, 1, [16])
-    net = policy.bind(np.random.default_rng(0).normal(0, 0.1, (1, policy.n_params)))
-    done_steps, episode = 0, 0
-    start = time.perf_counter()
-    while done_steps < steps:
+    rng = np.random.default_rng(0)
+    w1, b1, w2 = rng.normal(0, 0.1, (16, 3)), np.zeros(16), rng.normal(0, 0.1, (1, 16))
+    steps = 0
+    for episode in range(episodes):
         obs, _ = env.reset(seed=episode)
-        net.reset()
         done = False
         while not done:
-            obs, _, terminated, truncated, _ = env.step(head(net(obs[None]))[0])
+            obs, _, terminated, truncated, _ = env.step(w2 @ np.tanh(w1 @ obs + b1))
             done = terminated or truncated
-            done_steps += 1
-        episode += 1
-    return done_steps / (time.perf_counter() - start)
+            steps += 1
+    env.close()
+    return steps, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def exarl_train(steps: int) -> float:
-    iterations = max(1, steps // (8 * 200))
+def exarl_train(iterations: int) -> tuple[int, float, float]:
+    """(env steps, wall s, CPU s) of ``exarl.train`` for ``iterations`` iterations."""
     config = {"env": {"id": "Pendulum-v1"}, "policy": {"kind": "mlp", "hidden": [16]},
-              "agent": {"n_directions": 4, "top_directions": 1, "step_size": 0.018, "noise": 0.1},
+              "agent": {"n_directions": N_DIRECTIONS, "top_directions": 1, "step_size": 0.018, "noise": 0.1},
               "train": {"iterations": iterations, "eval_every": 0, "eval_episodes": 1,
                         "checkpoint_every": iterations}}
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         run = exarl.train(config, out=Path(tmp) / "run")
-        return run.state.env_steps / (time.perf_counter() - start)
+        return run.state.env_steps, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def sb3_ars(steps: int) -> float:
+def sb3_ars(steps: int) -> tuple[int, float, float]:
+    """(env steps, wall s, CPU s) of sb3-contrib ARS ``learn()`` for about ``steps`` env steps."""
     import torch
     from sb3_contrib import ARS
 
     torch.set_num_threads(1)
-    model = ARS("MlpPolicy", "Pendulum-v1", n_delta=4, n_top=1, learning_rate=0.018, delta_std=0.1,
+    model = ARS("MlpPolicy", "Pendulum-v1", n_delta=N_DIRECTIONS, n_top=1, learning_rate=0.018, delta_std=0.1,
                 policy_kwargs={"net_arch": [16]}, seed=0, verbose=0)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps)
-    return model.num_timesteps / (time.perf_counter() - start)
+    return model.num_timesteps, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=160_000, help="env steps per contender per round")
+    parser.add_argument("--iterations", type=int, default=100,
+                        help="exarl iterations per round (x 2N episodes of 200 steps; the plain loop runs as many)")
     parser.add_argument("--sb3-steps", type=int, default=32_000, help="env steps for sb3 per round (it is slow)")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--no-sb3", action="store_true", help="leave sb3-contrib out (not installed)")
     args = parser.parse_args()
-    exarl_train(16_000), bare_loop(4_000)  # warm-up (imports, allocators)
+    episodes = args.iterations * 2 * N_DIRECTIONS
+    contenders = {"plain": lambda: plain_loop(episodes), "exarl": lambda: exarl_train(args.iterations)}
+    if not args.no_sb3:
+        contenders["sb3"] = lambda: sb3_ars(args.sb3_steps)
+    exarl_train(5), plain_loop(10)  # warm-up (imports, allocators)
     rows = []
     for r in range(args.rounds):
-        rates = {"bare": bare_loop(args.steps), "exarl": exarl_train(args.steps), "sb3": sb3_ars(args.sb3_steps)}
-        rows.append(rates)
-        print(f"round {r}: " + ", ".join(f"{k} {v:,.0f} steps/s" for k, v in rates.items()), flush=True)
-    vs_bare = statistics.median(r["exarl"] / r["bare"] for r in rows)
-    vs_sb3 = statistics.median(r["exarl"] / r["sb3"] for r in rows)
+        names = list(contenders)
+        names = names[r % len(names):] + names[:r % len(names)]  # each contender leads a round in turn
+        row = {}
+        for name in names:
+            steps, wall, cpu = contenders[name]()
+            row[name], row[name + "_cpu"] = steps / wall, steps / cpu
+        rows.append(row)
+        print(f"round {r}: " + ", ".join(f"{k} {row[k]:,.0f} steps/s (CPU {row[k + '_cpu']:,.0f})"
+                                         for k in contenders), flush=True)
+    ratio = {(a, b): statistics.median(row[a] / row[b] for row in rows) for a, b in
+             [("exarl", "plain"), ("exarl", "sb3")] if b in contenders}
+    ratio_cpu = {(a, b): statistics.median(row[a + "_cpu"] / row[b + "_cpu"] for row in rows) for a, b in ratio}
     RESULTS.mkdir(exist_ok=True)
+    columns = [f"{k}{s}" for k in contenders for s in ("", "_cpu")]
     with open(RESULTS / "throughput.csv", "w") as f:
-        f.write("round,bare_steps_per_s,exarl_steps_per_s,sb3_steps_per_s\n")
-        for i, r in enumerate(rows):
-            f.write(f"{i},{r['bare']:.1f},{r['exarl']:.1f},{r['sb3']:.1f}\n")
-    med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
-    md = (f"| contender | env steps/s (median of {args.rounds}) |\n|---|---|\n"
-          + "".join(f"| {k} | {v:,.0f} |\n" for k, v in med.items())
-          + f"\nexarl / bare = **{vs_bare:.2f}** (target >= 0.8); exarl / sb3-contrib ARS = **{vs_sb3:.1f}** "
-            f"(target >= 8)\n")
+        f.write("round," + ",".join(f"{c}_steps_per_s" for c in columns) + "\n")
+        for i, row in enumerate(rows):
+            f.write(f"{i}," + ",".join(f"{row[c]:.1f}" for c in columns) + "\n")
+    labels = {"plain": "plain loop: `gym.make(\"Pendulum-v1\")`, numpy MLP `W2 @ tanh(W1 @ o + b1)`, one env",
+              "exarl": "`exarl.train` (whole call: set-up, rollouts, updates, metrics, checkpoints)",
+              "sb3": "sb3-contrib ARS, same hyperparameters (`learn()` only, 1 torch thread)"}
+    md = (f"Pendulum-v1, MLP [16], N = {N_DIRECTIONS}, b = 1, one process; {args.iterations} iterations "
+          f"({episodes} episodes) per round for exarl and the plain loop, {args.sb3_steps:,} steps for sb3; "
+          f"{args.rounds} interleaved rounds, median.\n\n"
+          "| contender | env steps/s (wall) | env steps/s (CPU) |\n|---|---|---|\n"
+          + "".join(f"| {labels[k]} | {statistics.median(r[k] for r in rows):,.0f} | "
+                    f"{statistics.median(r[k + '_cpu'] for r in rows):,.0f} |\n" for k in contenders)
+          + "\n" + "; ".join(f"{a} / {b} = **{v:.2f}** (CPU {ratio_cpu[a, b]:.2f}; target >= "
+                             f"{1.0 if b == 'plain' else 10.0:g})" for (a, b), v in ratio.items()) + "\n")
     (RESULTS / "throughput.md").write_text(md)
     print(md)
 

@@ -81,5 +81,7 @@ class ObsNormalizer:
     def identity(cls, dim: int) -> ObsNormalizer:
         return cls(np.zeros(dim), np.ones(dim))
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return (obs - self.mean) * self.inv_std
+    def __call__(self, obs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Normalized observations (n, d), into ``out`` if given."""
+        out = np.subtract(obs, self.mean, out=out)
+        return np.multiply(out, self.inv_std, out=out)

@@ -21,9 +21,6 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
-
-
 @dataclass(frozen=True)
 class Layout:
     """Named blocks of the flat parameter vector: name -> (start, shape)."""
@@ -60,6 +57,37 @@ def _affine(w: np.ndarray, x: np.ndarray, b: np.ndarray | None) -> np.ndarray:
     return y if b is None else y + b
 
 
+def _tanh(x: np.ndarray) -> np.ndarray:
+    return np.tanh(x, out=x)
+
+
+def _relu(x: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0, out=x)
+
+
+ACTIVATIONS = {"tanh": _tanh, "relu": _relu}
+"""Hidden activations, applied in place."""
+
+
+class _Dense:
+    """One affine layer of K candidates, y = w x + b, into a buffer of its own (K, out).
+
+    The same arithmetic as ``np.matmul(w, x[:, :, None])[:, :, 0] + b`` (hence the same bits),
+    without allocating per step: the returned array is overwritten by the next call.
+    """
+
+    def __init__(self, w: np.ndarray, b: np.ndarray | None, activation=None):
+        self.w, self.b, self.activation = w, b, activation
+        self.out = np.empty(w.shape[:2])
+        self._out3 = self.out[:, :, None]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        np.matmul(self.w, x[:, :, None], out=self._out3)
+        if self.b is not None:
+            np.add(self.out, self.b, out=self.out)
+        return self.out if self.activation is None else self.activation(self.out)
+
+
 class Policy:
     """A parameter layout plus a forward rule; ``bind`` fixes K candidates' parameters."""
 
@@ -74,7 +102,6 @@ class Policy:
     def n_params(self) -> int:
         return self.layout.size
 
-
     def spec(self) -> dict:
         """What it takes to rebuild this policy (saved with policy.npz)."""
         raise NotImplementedError
@@ -83,20 +110,29 @@ class Policy:
         params = np.atleast_2d(np.asarray(params, dtype=np.float64))
         if params.shape[1] != self.n_params:
             raise ValueError(f"{self.kind} policy has {self.n_params} parameters, got {params.shape[1]}")
-        return BoundNetwork(self, self.layout.unflatten(params), len(params))
+        return BoundNetwork(self, self.prepare(self.layout.unflatten(params)), len(params))
+
+    def prepare(self, weights: dict[str, np.ndarray]):
+        """What :meth:`step` works on, built once per bind from the unflattened weights."""
+        return weights
 
     def initial_state(self, k: int) -> tuple:
         return ()
 
-    def step(self, weights: dict, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+    def step(self, prepared, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        """Outputs (K, out_dim) for observations (K, obs_dim), and the next recurrent state."""
         raise NotImplementedError
 
 
 class BoundNetwork:
-    """K candidates' networks with their recurrent state; call on obs (K, obs_dim)."""
+    """K candidates' networks with their recurrent state; call on obs (K, obs_dim).
 
-    def __init__(self, policy: Policy, weights: dict, k: int):
-        self.policy, self.weights, self.k = policy, weights, k
+    The outputs (K, out_dim) live in a buffer the next call overwrites: use them (or copy them)
+    before stepping again.
+    """
+
+    def __init__(self, policy: Policy, prepared, k: int):
+        self.policy, self.prepared, self.k = policy, prepared, k
         self.reset()
 
     def reset(self) -> None:
@@ -104,7 +140,7 @@ class BoundNetwork:
         self.state = self.policy.initial_state(self.k)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        out, self.state = self.policy.step(self.weights, obs, self.state)
+        out, self.state = self.policy.step(self.prepared, obs, self.state)
         return out
 
 
@@ -119,8 +155,11 @@ class Linear(Policy):
     def spec(self) -> dict:
         return {"kind": self.kind, "bias": self.bias}
 
-    def step(self, weights, obs, state):
-        return _affine(weights["w"], obs, weights.get("b")), state
+    def prepare(self, weights):
+        return _Dense(weights["w"], weights.get("b"))
+
+    def step(self, layer, obs, state):
+        return layer(obs), state
 
 
 class MLP(Policy):
@@ -136,18 +175,18 @@ class MLP(Policy):
         last = len(hidden)
         super().__init__(obs_dim, out_dim, Layout(tuple(blocks)), (f"w{last}", f"b{last}")[:1 + bias])
         self.hidden, self.activation, self.bias = list(hidden), activation, bias
-        self._act = ACTIVATIONS[activation]
 
     def spec(self) -> dict:
         return {"kind": self.kind, "hidden": self.hidden, "activation": self.activation, "bias": self.bias}
 
-    def step(self, weights, obs, state):
+    def prepare(self, weights):
+        last, act = len(self.hidden), ACTIVATIONS[self.activation]
+        return [_Dense(weights[f"w{i}"], weights.get(f"b{i}"), act if i < last else None) for i in range(last + 1)]
+
+    def step(self, layers, obs, state):
         x = obs
-        last = len(self.hidden)
-        for i in range(last + 1):
-            x = _affine(weights[f"w{i}"], x, weights.get(f"b{i}"))
-            if i < last:
-                x = self._act(x)
+        for layer in layers:
+            x = layer(x)
         return x, state
 
 
@@ -234,7 +273,10 @@ class ActionHead:
             return raw.argmax(axis=1) + self.start
         if self.squash == "clip":
             return np.clip(raw, self.low, self.high).astype(self.dtype, copy=False)
-        return (self.center + self.half * np.tanh(raw)).astype(self.dtype, copy=False)
+        action = np.tanh(raw)  # center + half * tanh(raw), computed in place
+        np.multiply(self.half, action, out=action)
+        np.add(self.center, action, out=action)
+        return action.astype(self.dtype, copy=False)
 
     def spec(self) -> dict:
         if self.discrete:

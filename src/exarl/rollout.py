@@ -52,15 +52,17 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
     net.reset()
     trace = _Trace(k, obs.shape[1])
     active = np.arange(k) < n
+    normalized = np.empty(obs.shape)
+    step = pool.step
     while True:
         trace.record(obs, active)
-        actions = head(net(normalize(obs)))
+        actions = head(net(normalize(obs, out=normalized)))
         t0 = clock()
-        obs, reward, done = pool.step(actions, active)
+        obs, reward, done = step(actions, active)
         env_s += clock() - t0
         trace.reward(reward)
-        active = active & ~done
-        if not active.any():
+        active = np.greater(active, done)  # active and not done
+        if not np.count_nonzero(active):
             break
     result = trace.result(reward_shift)
     result.env_s = env_s
