@@ -81,7 +81,7 @@ def test_prefault_shed_is_penalised_and_charged(env):
     env.reset_to([Scenario(4, 1.0, 0.05), Scenario(4, 1.0, 0.05)])
     shed = np.array([[-0.2, 0.0, 0.0], [-0.005, 0.0, 0.0]])  # second is below the 1 % threshold
     obs, r, _ = env.step(shed, ACTIVE)
-    assert r[0] == pytest.approx(-100.0 - 150.0 * 0.2 * env.initial_load_pu[0])
+    assert r[0] == pytest.approx(-100.0 - 150.0 * 0.2 * env.initial_load_pu[0, 0])
     assert r[1] == 0.0
     assert obs[0, 4] == pytest.approx(0.8) and obs[1, 4] == 1.0
 
@@ -199,7 +199,7 @@ def test_gymnasium_wrapper_runs_one_episode_and_reports_the_shed():
     while not done:
         obs, r, terminated, truncated, info = env.step(np.array([-0.1, 0.0, 0.0]) if steps == 0 else np.zeros(3))
         if steps == 0:
-            assert info["shed_mw"][504] == pytest.approx(0.1 * env.batch.initial_load_pu[0] * 100)
+            assert info["shed_mw"][504] == pytest.approx(0.1 * env.batch.initial_load_pu[0, 0] * 100)
         done = terminated or truncated
         steps += 1
     assert steps == 3 and truncated

@@ -96,7 +96,7 @@ def test_evaluate_table_on_a_fixed_policy(fixed_policy, tmp_path):
                                    "shed while V < 0.95"}
     calm = rows[("policy", None)]
     # 10 % a step from t = 0: the load is gone after 10 steps, all before the "fault" at 1 s
-    load_mw = LoadSheddingEnv(t_end=3.0).initial_load_pu * 100
+    load_mw = LoadSheddingEnv(t_end=3.0).initial_load_pu[0] * 100
     for bus, mw in zip((504, 507, 518), load_mw):
         assert calm[f"shed_mw_{bus}"] == pytest.approx(mw)
     # 10 steps x 3 buses pre-fault (-100 each), the load itself, then 20 steps x 3 invalid sheds (-3 each)

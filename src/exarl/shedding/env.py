@@ -45,7 +45,7 @@ from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.recovery import envelope
 from exarl.grid.scenario import Scenario
 from exarl.grid.simulator import Simulator
-from exarl.shedding.scenarios import check_scenario, scenario_set
+from exarl.shedding.scenarios import check_scenario, named_operating_point, scenario_set
 
 OBSERVED = (504, 507, 508, 518)
 CONTROLLED = (504, 507, 518)
@@ -114,6 +114,10 @@ class LoadSheddingEnv:
         A fixed scenario list (see the module docstring); ``None`` draws from the two below.
     fault_buses, fault_durations : sequences
         Buses and durations (s) drawn from when ``scenarios`` is None (0 = no fault).
+    operating_points : sequence of str, optional
+        Operating points drawn from (uniformly, by the seed) when ``scenarios`` is None: names
+        of :data:`exarl.shedding.scenarios.OPERATING_POINTS` (``"base"``, RLGC's
+        ``"4load_perc110"``, ..); default the case's own.
     fault_start : float
         Fault inception (s) of drawn scenarios.
     t_end : float
@@ -141,7 +145,7 @@ class LoadSheddingEnv:
 
     def __init__(self, num_envs: int = 1, case: str = "ieee39_gridpack", scenarios=None,
                  fault_buses: Sequence[int] = (4, 15, 21), fault_durations: Sequence[float] = (0.0, 0.05, 0.08),
-                 fault_start: float = 1.0, t_end: float = 8.0, hard_limit_s: float = 4.0, history: int = 1,
+                 operating_points: Sequence[str] = ("base",), fault_start: float = 1.0, t_end: float = 8.0, hard_limit_s: float = 4.0, history: int = 1,
                  control_interval: float = 0.1, sample_interval: float = 0.02, dt: float = 0.005,
                  c1: float = 260.0, c2: float = 150.0, c3: float = 3.0, prefault_penalty: float = 100.0,
                  unstable_penalty: float = 1000.0, hard_limit_v: float = 0.95, min_shed: float = 0.01,
@@ -170,6 +174,9 @@ class LoadSheddingEnv:
                 check_scenario(Scenario(None, fault_start, d), "IEEE39LoadShedding: fault_durations")
             for b in self.fault_buses:
                 self._check_bus(b, "fault_buses")
+            self.operating_points = tuple(named_operating_point(name) for name in operating_points)
+            if not self.operating_points:
+                raise EnvError("IEEE39LoadShedding: operating_points must not be empty")
         for i, s in enumerate(self.scenario_list or ()):
             if s.has_fault:
                 self._check_bus(s.fault_bus, f"scenario {i}")
@@ -186,12 +193,9 @@ class LoadSheddingEnv:
         if max_episode_steps:
             self.max_steps = min(self.max_steps, int(max_episode_steps))
         self.samples_per_step = int(round(control_interval / sample_interval))
-        load_p = grid.load_power(np.abs(flow.v)).real[[grid.bus_index(b) for b in CONTROLLED]]
-        self.initial_load_pu = load_p * grid.base_mva / 100.0
-        """Initial load at the controlled buses (3,), pu on 100 MVA."""
+        self._set_initial_load()
         self.observe_deviation = bool(observe_deviation)
-        start = self.sim.observation()  # the simulator starts at the operating point
-        self._origin = np.concatenate([start["v"][0], start["load_fraction"][0]]) if observe_deviation else 0.0
+        self._origin = 0.0
         low = -5.0 if observe_deviation else 0.0
         self.observation_space = gym.spaces.Box(low, 5.0, (7 * history,), dtype=np.float64)
         self.action_space = gym.spaces.Box(-MAX_SHED, 0.0, (len(CONTROLLED),), dtype=np.float64)
@@ -211,7 +215,9 @@ class LoadSheddingEnv:
         rng = np.random.default_rng(seed)
         bus = self.fault_buses[int(rng.integers(len(self.fault_buses)))]
         duration = self.fault_durations[int(rng.integers(len(self.fault_durations)))]
-        return Scenario(bus, self.fault_start, duration, seed=seed)
+        point = self.operating_points[int(rng.integers(len(self.operating_points)))] if len(
+            self.operating_points) > 1 else self.operating_points[0]  # one point: the draws of before
+        return Scenario(bus, self.fault_start, duration, seed=seed, **point)
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
         """One scenario per seed; the copies past len(seeds) repeat the last one (one array step runs all)."""
@@ -227,9 +233,13 @@ class LoadSheddingEnv:
                 self._check_bus(s.fault_bus, f"scenario {i}")
         self.scenarios = scenarios
         obs = self.sim.reset(self.scenarios)
+        self._set_initial_load()
         self.fault_time = np.array([s.fault_start if s.has_fault else self.fault_start for s in scenarios])
         self.clear_time = np.array([s.fault_end if s.has_fault else self.fault_start for s in scenarios])
         self.steps = 0
+        self._origin = 0.0
+        if self.observe_deviation:  # each episode's own operating point
+            self._origin = self._sample(obs)
         self._window[:] = self._sample(obs)[:, None, :]
         return self._window.reshape(self.num_envs, -1).copy()
 
@@ -263,6 +273,11 @@ class LoadSheddingEnv:
         self.steps += 1
         done = unstable | obs["diverged"] | (self.steps >= self.max_steps)
         return self._window.reshape(self.num_envs, -1).copy(), reward, done
+
+    def _set_initial_load(self) -> None:
+        self.initial_load_pu = self.sim.initial_load_pu * self.grid.base_mva / 100.0
+        """Initial load at the controlled buses of each episode (K, 3), pu on 100 MVA (it depends
+        on the episode's operating point): what shed fractions and the shed cost refer to."""
 
     def _sample(self, obs: dict) -> np.ndarray:
         sample = np.concatenate([obs["v"], obs["load_fraction"]], axis=1)
@@ -309,7 +324,7 @@ class LoadSheddingGymEnv(gym.Env):
         before = self.batch.sim.online[:, 0].copy()
         obs, reward, done = self.batch.step(action[None], self._active)
         truncated = bool(done[0]) and self.batch.steps >= self.batch.max_steps
-        shed_mw = (before - self.batch.sim.online[:, 0]) * self.batch.initial_load_pu * 100.0
+        shed_mw = (before - self.batch.sim.online[:, 0]) * self.batch.initial_load_pu[0] * 100.0
         info = {"scenario": self.batch.scenarios[0], "shed_mw": dict(zip(CONTROLLED, shed_mw.tolist()))}
         return obs[0].copy(), float(reward[0]), bool(done[0]) and not truncated, truncated, info
 

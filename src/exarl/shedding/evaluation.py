@@ -25,8 +25,9 @@ from exarl.grid.recovery import LEVELS, recovery_figures
 from exarl.grid.scenario import Scenario
 from exarl.shedding.baselines import OpenLoopSchedule, open_loop_family, refine, schedule
 from exarl.shedding.env import CONTROLLED, OBSERVED, LoadSheddingEnv
+from exarl.shedding.scenarios import point_name
 
-ENV_ONLY = ("scenarios", "fault_buses", "fault_durations")
+ENV_ONLY = ("scenarios", "fault_buses", "fault_durations", "operating_points")
 """Training-time env arguments that do not apply when the scenarios are given."""
 
 
@@ -44,6 +45,8 @@ class CaseResult:
     recovery_s: dict[int, dict[float, float]]
     """Per observed bus, per level: seconds after clearing from which |V| stays above it (inf: never)."""
     steps: int
+    operating_point: str = "base"
+    """Name of the scenario's operating point (:func:`exarl.shedding.scenarios.point_name`)."""
     diverged: bool = False
     trace: dict | None = None
     """With ``run(..., traces=True)``: ``t`` (n_t,) s and ``v`` (n_t, 4) |V| pu at the observed buses."""
@@ -52,7 +55,8 @@ class CaseResult:
 
     @property
     def case(self) -> str:
-        return "no fault" if self.fault_bus is None else f"bus {self.fault_bus}, {self.fault_duration:g} s"
+        fault = "no fault" if self.fault_bus is None else f"bus {self.fault_bus}, {self.fault_duration:g} s"
+        return fault if self.operating_point == "base" else f"{fault} at {self.operating_point}"
 
 
 def env_kwargs(kwargs: dict) -> dict:
@@ -103,7 +107,7 @@ def _case_result(name: str, s: Scenario, reward: float, steps: int, env: LoadShe
     diverged = bool(env.sim.diverged[i])
     return CaseResult(name, s.fault_bus if s.has_fault else None, s.fault_duration if s.has_fault else 0.0,
                       float(reward), bool(meets and not diverged), dict(zip(CONTROLLED, map(float, shed_mw))),
-                      recovery, int(steps), diverged)
+                      recovery, int(steps), point_name(s), diverged)
 
 
 def best_open_loop(scenarios: Sequence[Scenario], kwargs: dict | None = None, batch: int = 512) -> list[CaseResult]:
@@ -145,6 +149,7 @@ def table_rows(results: Sequence[CaseResult]) -> list[dict]:
     rows = []
     for r in results:
         row = {"controller": r.controller, "fault_bus": r.fault_bus, "fault_duration": r.fault_duration,
+               "operating_point": r.operating_point,
                "reward": round(r.reward, 3), "meets_envelope": r.meets_envelope, "diverged": r.diverged,
                "steps": r.steps}
         row.update({f"shed_mw_{b}": round(mw, 2) for b, mw in r.shed_mw.items()})
@@ -170,7 +175,8 @@ def to_markdown(results: Sequence[CaseResult], title: str = "") -> str:
     lines += ["| case | controller | reward | envelope | MW shed 504 / 507 / 518 | "
               + " | ".join(f"{b}: s to 0.8 / 0.9 / 0.95 pu" for b in OBSERVED) + " |",
               "|---|---|---|---|---|" + "---|" * len(OBSERVED)]
-    for r in sorted(results, key=lambda r: (r.fault_bus is None, r.fault_bus or 0, r.fault_duration)):
+    for r in sorted(results, key=lambda r: (r.operating_point != "base", r.operating_point, r.fault_bus is None,
+                                            r.fault_bus or 0, r.fault_duration)):
         shed = " / ".join(f"{r.shed_mw[b]:.0f}" for b in CONTROLLED)
         rec = " | ".join(" / ".join(_seconds(r.recovery_s[b][lv]) for lv in LEVELS) for b in OBSERVED)
         lines.append(f"| {r.case} | {r.controller} | {r.reward:.1f}{' (diverged)' if r.diverged else ''} | "

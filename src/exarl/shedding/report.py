@@ -16,7 +16,7 @@ from exarl.errors import ConfigError, ExarlError
 from exarl.shedding import baselines as bl
 from exarl.shedding import evaluation
 from exarl.shedding.env import LoadSheddingEnv
-from exarl.shedding.scenarios import scenario_set
+from exarl.shedding.scenarios import SETS, scenario_set
 
 GRID_ENV = "exarl/IEEE39LoadShedding-v0"
 
@@ -62,7 +62,7 @@ def evaluate_cases(policy_path: str, cases: str, overrides: list[str], search: b
     results = [r for c in controllers for r in evaluation.run(c, scenarios, kwargs)]
     if search:
         results += evaluation.best_open_loop(scenarios, kwargs)
-    stem = f"cases_{Path(cases).stem if cases not in ('train', 'unseen') else cases}"
+    stem = f"cases_{cases if cases in SETS else Path(cases).stem}"
     directory = Path(policy_path) if Path(policy_path).is_dir() else Path(policy_path).parent
     title = f"{policy_path} on '{cases}' ({len(scenarios)} cases)"
     try:

@@ -1,21 +1,22 @@
 """Fault scenario sets of the load-shedding application: the training cases, cases never
-trained on, and user files.
+trained on, operating points, and user files.
 
 >>> [(s.fault_bus, s.fault_duration) for s in TRAIN][:3]
 [(4, 0.05), (4, 0.08), (15, 0.05)]
->>> len(UNSEEN)
-27
+>>> len(UNSEEN), len(TRAIN_OPERATING_POINTS)
+(27, 91)
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 from pathlib import Path
 from typing import Sequence
 
 from exarl.errors import EnvError
-from exarl.grid.scenario import Scenario
+from exarl.grid.scenario import RLGC_BASE_CASES, Scenario, operating_point
 
 TRAIN = tuple(Scenario(bus, 1.0, duration) for bus in (4, 15, 21) for duration in (0.05, 0.08)) + (Scenario(),)
 """The paper's training faults (buses 4, 15, 21 cleared after 0.05 or 0.08 s at t = 1 s) and the
@@ -30,8 +31,50 @@ UNSEEN = (
 case), faults near the motor loads at nine other buses (0.05 and 0.1 s; all stall motors and
 delay the recovery without shedding) and six remote 0.1-s faults that recover without help."""
 
-SETS = {"train": TRAIN, "unseen": UNSEEN}
-COLUMNS = ("fault_bus", "fault_duration", "fault_start")
+OPERATING_POINTS: dict[str, dict] = {"base": {}, **{name: operating_point(*kind_scale)
+                                                    for name, kind_scale in RLGC_BASE_CASES.items()}}
+"""The case's own operating point and RLGC's twelve ``baseCases`` (load of the four load buses,
+all load with generation, or the A/C motor share at 80 / 90 / 110 / 120 %) by name, as
+:class:`Scenario` fields (the factors only: RLGC's files also hand-edit some reactive loads)."""
+
+
+def named_operating_point(name: str) -> dict:
+    """The Scenario fields of an operating point: a name of :data:`OPERATING_POINTS` or
+    ``KIND:SCALE`` (``4load:1.15``, ``allload:0.85``, ``acperc:1.3``)."""
+    if isinstance(name, str) and name in OPERATING_POINTS:
+        return OPERATING_POINTS[name]
+    kind, sep, scale = str(name).partition(":")
+    try:
+        return operating_point(kind, float(scale)) if sep else _unknown_point(name)
+    except ValueError as err:
+        raise EnvError(f"operating point {name!r}: {err}") from None
+
+
+def _unknown_point(name) -> dict:
+    raise ValueError(f"not a known operating point; use one of {', '.join(OPERATING_POINTS)} or KIND:SCALE "
+                     "(kind 4load, allload or acperc)")
+
+
+def with_points(scenarios, points) -> tuple[Scenario, ...]:
+    """Every scenario at every named operating point (point-major)."""
+    return tuple(dataclasses.replace(s, **named_operating_point(p)) for p in points for s in scenarios)
+
+
+TRAIN_OPERATING_POINTS = with_points(TRAIN, OPERATING_POINTS)
+"""The 7 training cases at each of the 13 operating points (91 episodes)."""
+
+SETS = {"train": TRAIN, "unseen": UNSEEN, "train-operating-points": TRAIN_OPERATING_POINTS,
+        "unseen-operating-points": with_points(UNSEEN, OPERATING_POINTS)}
+COLUMNS = ("fault_bus", "fault_duration", "fault_start", "operating_point")
+
+
+def point_name(s: Scenario) -> str:
+    """The name of a scenario's operating point (``base``, an RLGC name, or its description)."""
+    op = s.operating_point
+    for name, fields in OPERATING_POINTS.items():
+        if Scenario(**fields).operating_point == op:
+            return name
+    return op.describe()
 
 
 def scenario_set(spec: str | Path | Sequence) -> tuple[Scenario, ...]:
@@ -45,9 +88,11 @@ def scenario_set(spec: str | Path | Sequence) -> tuple[Scenario, ...]:
 
 
 def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
-    """Scenarios from a CSV file with a ``fault_bus,fault_duration[,fault_start]`` header.
+    """Scenarios from a CSV file with a ``fault_bus,fault_duration[,fault_start][,operating_point]``
+    header (any order after the first two).
 
-    An empty ``fault_bus`` is the no-fault episode. Errors name the file and line.
+    An empty ``fault_bus`` is the no-fault episode, an empty ``operating_point`` the case's own
+    (see :func:`named_operating_point`). Errors name the file and line.
     """
     path = Path(path)
     names = ", ".join(SETS)
@@ -60,7 +105,7 @@ def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
         raise EnvError(f"scenario file {path}: cannot read it as text ({err})") from None
     rows = list(csv.reader(text.splitlines()))
     if not rows or [c.strip() for c in rows[0]][:2] != list(COLUMNS[:2]):
-        raise EnvError(f"{path}:1: expected the header 'fault_bus,fault_duration[,fault_start]'")
+        raise EnvError(f"{path}:1: expected the header 'fault_bus,fault_duration[,fault_start][,operating_point]'")
     header = [c.strip() for c in rows[0]]
     unknown = set(header) - set(COLUMNS)
     if unknown:
@@ -94,7 +139,11 @@ def _scenario(item, where: str) -> Scenario:
     except (TypeError, ValueError):
         raise EnvError(f"{where}: fault_bus must be a bus number and fault_duration / fault_start numbers, "
                        f"got {item!r}") from None
-    return check_scenario(Scenario(bus, start, duration), where)
+    try:
+        point = named_operating_point(item.get("operating_point") or "base")
+    except EnvError as err:
+        raise EnvError(f"{where}: {err}") from None
+    return check_scenario(Scenario(bus, start, duration, **point), where)
 
 
 def _integer(value) -> int:
