@@ -153,3 +153,80 @@ class JitterEnv(gym.Env):
         self.t += 1
         reward = float(action[0]) - float(self.np_random.uniform())
         return self.np_random.standard_normal(2), reward, False, self.t >= self.length, {}
+
+
+# -- a third agent, for the protocol tests: its own job spec, nothing shared with ARS/ES -----------
+class RowsSpec:
+    """A job spec that ships its candidates' parameter vectors themselves (rows of a matrix), and
+    gives candidate c env seed 1000 + c in every episode."""
+
+    unit = 1
+    episodes = 1
+    reward_shift = 0.0
+
+    def __init__(self, iteration: int, rows: np.ndarray, normalizer):
+        self.iteration, self.rows, self.normalizer = iteration, np.asarray(rows, dtype=np.float64), normalizer
+
+    @property
+    def size(self) -> int:
+        return len(self.rows)
+
+    def params(self, indices):
+        return self.rows[np.asarray(indices, dtype=np.int64)]
+
+    def episode_seeds(self, indices, episode):
+        return [1000 + int(c) for c in indices]
+
+    def advance(self, a):
+        return RowsSpec(self.iteration + a, self.rows, self.normalizer)
+
+    MAX_ROWS = 8
+
+    @classmethod
+    def packed_size(cls, n_params, obs_dim):
+        return 2 + cls.MAX_ROWS * n_params + 2 * obs_dim
+
+    def pack(self, out):
+        out[:2].view(np.int64)[:] = self.iteration, self.size
+        n = self.rows.size
+        out[2:2 + n] = self.rows.ravel()
+        d = len(self.normalizer.mean)
+        out[2 + n:2 + n + 2 * d] = np.concatenate([self.normalizer.mean, self.normalizer.inv_std])
+
+    @classmethod
+    def unpack(cls, buf, n_params, obs_dim):
+        from exarl.normalizer import ObsNormalizer
+
+        iteration, size = buf[:2].view(np.int64).tolist()
+        n = size * n_params
+        rows = buf[2:2 + n].reshape(size, n_params).copy()
+        rest = buf[2 + n:2 + n + 2 * obs_dim]
+        return cls(iteration, rows, ObsNormalizer(rest[:obs_dim].copy(), rest[obs_dim:].copy()))
+
+
+class BestRow:
+    """Keeps the best of a fixed set of parameter vectors: ask offers them all, tell keeps the winner."""
+
+    spec_type = RowsSpec
+
+    def __init__(self, rows: np.ndarray):
+        self.rows = np.asarray(rows, dtype=np.float64)
+
+    @property
+    def size(self) -> int:
+        return len(self.rows)
+
+    def init(self, theta0, obs_dim):
+        from exarl.normalizer import ObsNormalizer
+
+        return {"iteration": 0, "best": None, "normalizer": ObsNormalizer.identity(obs_dim)}
+
+    def ask(self, state):
+        return RowsSpec(state["iteration"], self.rows, state["normalizer"])
+
+    def tell(self, state, spec, results):
+        best = int(np.nanargmax(results.returns))
+        return {**state, "iteration": state["iteration"] + 1, "best": best}, {"return_max": results.returns[best]}
+
+    def normalizer(self, state):
+        return state["normalizer"]

@@ -5,8 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from exarl import noise
-from exarl.agents.ars import ARS, ARSParams, Results, ars_step, select_top
+from exarl import seeding
+from exarl.agents.ars import ARS, Results, ars_step, select_top
+from exarl.config import AgentConfig
 from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import RunningStats
 
@@ -35,9 +36,9 @@ def test_top_b_by_max_of_pair_with_ties_to_lower_index():
 
 
 def _agent(**kw):
-    params = ARSParams(n_params=3, n_directions=3, top_directions=2, decay=0.5, seed=7, **kw)
-    agent = ARS(params)
-    return agent, agent.init(np.zeros(3), step_size=0.2, sigma=0.1, obs_dim=2)
+    config = AgentConfig(n_directions=3, top_directions=2, decay=0.5, step_size=0.2, noise=0.1, **kw)
+    agent = ARS(3, config, seed=7)
+    return agent, agent.init(np.zeros(3), obs_dim=2)
 
 
 def test_tell_applies_update_to_top_directions_and_decays():
@@ -45,7 +46,7 @@ def test_tell_applies_update_to_top_directions_and_decays():
     cands = agent.ask(state)
     returns = np.array([1.0, 0.0, 5.0, 2.0, 0.5, 4.0])  # pairs (1,0), (5,2), (0.5,4): top 2 = k1, k2
     new, metrics = agent.tell(state, cands, Results(returns, np.full(6, 10), RunningStats.empty(2)))
-    deltas = noise.directions(7, 0, [1, 2], 3)
+    deltas = seeding.directions(7, 0, [1, 2], 3)
     kept = np.array([5.0, 0.5, 2.0, 4.0])
     expected = 0.2 / (2 * kept.std()) * (np.array([3.0, -3.5]) @ deltas)
     np.testing.assert_allclose(new.theta, expected, rtol=1e-13)
@@ -59,7 +60,7 @@ def test_candidates_are_theta_plus_minus_sigma_delta_with_paired_env_seeds():
     cands = agent.ask(state)
     params = cands.params(range(6))
     for k in range(3):
-        delta = noise.direction(7, 0, k, 3)
+        delta = seeding.direction(7, 0, k, 3)
         np.testing.assert_allclose(params[2 * k], state.theta + 0.1 * delta)
         np.testing.assert_allclose(params[2 * k + 1], state.theta - 0.1 * delta)
     seeds = cands.episode_seeds(range(6), episode=0)
@@ -69,7 +70,7 @@ def test_candidates_are_theta_plus_minus_sigma_delta_with_paired_env_seeds():
 
 def test_iteration_env_seeds_give_every_candidate_the_same_starts():
     agent, state = _agent()
-    agent = ARS(replace(agent.params, env_seeds="iteration"))
+    agent = ARS(3, replace(agent.config, env_seeds="iteration"), seed=7)
     cands = agent.ask(state)
     for episode in (0, 1):
         assert len(set(cands.episode_seeds(range(6), episode))) == 1
@@ -79,7 +80,7 @@ def test_iteration_env_seeds_give_every_candidate_the_same_starts():
 
 def test_fixed_env_seeds_are_the_episode_index_in_every_iteration():
     agent, state = _agent()
-    agent = ARS(replace(agent.params, env_seeds="fixed"))
+    agent = ARS(3, replace(agent.config, env_seeds="fixed"), seed=7)
     for iteration in (0, 5):
         cands = agent.ask(replace(state, iteration=iteration))
         assert [cands.episode_seeds(range(6), e) for e in (0, 3)] == [[0] * 6, [3] * 6]
@@ -93,7 +94,7 @@ def test_nan_direction_is_dropped_and_theta_stays_finite():
     assert np.isfinite(new.theta).all() and metrics["bad_candidates"] == 1
     clean = returns.copy()
     clean[0:2] = -np.inf  # direction 0 excluded either way: same top-2 as the valid ones
-    deltas = noise.directions(7, 0, [1, 2], 3)
+    deltas = seeding.directions(7, 0, [1, 2], 3)
     kept = np.array([5.0, 0.5, 2.0, 4.0])
     np.testing.assert_allclose(new.theta, 0.2 / (2 * kept.std()) * (np.array([3.0, -3.5]) @ deltas))
 

@@ -11,8 +11,8 @@ import pytest
 from rich.console import Console
 
 import exarl
-from exarl.agents.ars import ARS, ARSParams, Results
-from exarl.config import Config, EnvConfig, load_config
+from exarl.agents.ars import ARS, Results
+from exarl.config import AgentConfig, Config, EnvConfig, load_config
 from exarl.envs import known_envs, make_pool, missing_requirement
 from exarl.errors import ConfigError, EnvError, NonFiniteUpdate, RunDirError, cut
 from exarl.normalizer import RunningStats
@@ -22,8 +22,8 @@ from exarl.trainer import Trainer
 
 
 def _agent():
-    agent = ARS(ARSParams(n_params=3, n_directions=3, top_directions=2, seed=7))
-    return agent, agent.init(np.zeros(3), step_size=0.2, sigma=0.1, obs_dim=2)
+    agent = ARS(3, AgentConfig(n_directions=3, top_directions=2, step_size=0.2, noise=0.1), seed=7)
+    return agent, agent.init(np.zeros(3), obs_dim=2)
 
 
 def test_a_step_that_would_make_theta_non_finite_is_refused_and_the_state_kept():

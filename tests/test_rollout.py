@@ -48,14 +48,14 @@ def test_finished_copies_stop_counting():
 
 def test_an_actor_pool_grows_with_its_tasks_and_gives_the_same_results():
     from exarl.actor import Actor
-    from exarl.agents.ars import ARS, ARSParams
+    from exarl.agents.ars import ARS
     from exarl.config import load_config
 
     config = load_config(None, ["env.id=exarl/Latency-v0", "env.kwargs={step_ms=0.0,min_length=2,max_length=9}",
                                 "policy.kind=linear", "agent.n_directions=4"])
     growing, fixed = Actor(config, 1, max_batch=4), Actor(config, 4)
-    ars = ARS(ARSParams(n_params=growing.policy.n_params, n_directions=4))
-    candidates = ars.ask(ars.init(np.zeros(growing.policy.n_params), 0.02, 0.1, growing.obs_dim))
+    ars = ARS(growing.policy.n_params, config.agent)
+    candidates = ars.ask(ars.init(np.zeros(growing.policy.n_params), growing.obs_dim))
     small = growing.run(candidates, [0])
     assert growing.pool.num_envs == 1  # no copy built that a one-candidate task would leave idle
     big = growing.run(candidates, range(1, 7))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import exarl
-from exarl.agents.ars import ARS, ARSParams, ARSState
+from exarl.agents.ars import ARS, ARSState
 from exarl.config import from_dict
 from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import RunningStats
@@ -88,7 +88,7 @@ def test_normalizer_merge_equals_statistics_of_all_training_states(tmp_path):
                       "policy": {"kind": "linear"}, "agent": {"n_directions": 3, "top_directions": 1},
                       "train": {"iterations": 3, "eval_every": 0, "batch": 2}})
     run = exarl.train(config, out=tmp_path / "r")
-    agent = ARS(ARSParams(n_params=3, n_directions=3, seed=config.train.seed))
+    agent = ARS(3, config.agent, seed=config.train.seed)
     seen = []
     for j in range(3):
         candidates = agent.ask(ARSState(np.zeros(3), 1.0, 1.0, j, RunningStats.empty(3)))

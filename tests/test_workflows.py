@@ -19,17 +19,17 @@ import numpy as np
 import pytest
 
 import exarl
-from exarl.actor import Partial
 from exarl.agents.ars import Candidates
 from exarl.config import from_dict, load_config
 from exarl.errors import ConfigError
+from exarl.jobs import EvalSpec, Partial, combine
 from exarl.launch import strip_procs
 from exarl.normalizer import ObsNormalizer, RunningStats
 from exarl.runs import RunDir
-from exarl.workflows import blocks, combine
+from exarl.workflows.base import blocks
 from exarl.workflows.comm import check_launch
 from exarl.workflows.dynamic import TaskSizer
-from exarl.workflows.tasks import EVAL, STOP, TRAIN, Codec, EvalSpec, ahead, cut
+from exarl.workflows.tasks import EVAL, STOP, TRAIN, Codec, cut
 
 EXARL = [sys.executable, "-m", "exarl.cli"]
 HAVE_MPI = shutil.which("mpiexec") is not None and __import__("importlib").util.find_spec("mpi4py") is not None
@@ -38,6 +38,9 @@ mpi = pytest.mark.skipif(not HAVE_MPI, reason="needs mpi4py and mpiexec")
 PENDULUM = ["--env", "Pendulum-v1", "--set", "env.max_episode_steps=30", "--set", "policy.hidden=[4]",
             "--set", "agent.n_directions=6", "--set", "agent.top_directions=3", "--set", "train.eval_every=2",
             "--set", "train.eval_episodes=3", "--iterations", "4", "--seed", "5", "--quiet"]
+ES_CARTPOLE = [str(Path(__file__).resolve().parents[1] / "configs" / "cartpole.toml"), "--set", 'agent.kind="es"',
+               "--iterations", "15", "--set", "train.eval_every=5", "--seed", "0", "--quiet"]
+"""The second agent (an OpenAI-ES-style ES) on CartPole-v1, which it solves (500) in ~10 iterations."""
 JITTER = ["--env", "tests.helpers:JitterEnv", "--set", "policy.kind=linear", "--set", "agent.n_directions=8",
           "--set", "agent.top_directions=4", "--set", "train.eval_every=3", "--set", "train.eval_episodes=4",
           "--iterations", "6", "--seed", "2", "--quiet"]
@@ -114,16 +117,19 @@ def test_combine_skips_failed_candidates_in_statistics():
 
 
 def test_codec_round_trips():
-    codec = Codec(n_params=5, obs_dim=3)
+    codec = Codec((Candidates, EvalSpec), n_params=5, obs_dim=3)
     norm = ObsNormalizer(np.arange(3.0), np.ones(3) / 2)
     cand = Candidates(2**40 + 3, 7, np.linspace(0, 1, 5), 0.25, norm, 4, 2, 0.5, "iteration")
     kind, job, back = codec.unpack_context(codec.pack_context(TRAIN, 9, cand))
-    assert (kind, job) == (TRAIN, 9) and back.seed == cand.seed and back.iteration == 7
+    assert (kind, job) == (TRAIN, 9) and (back.seed, back.iteration) == (cand.seed, 7)
     assert back.env_seeds == "iteration" and back.episode_seeds(range(8), 1) == cand.episode_seeds(range(8), 1)
+    assert (back.noise, back.reward_shift, back.episodes, back.n_directions) == (0.25, 0.5, 2, 4)
     np.testing.assert_array_equal(back.params([0, 3, 7]), cand.params([0, 3, 7]))
-    ev = EvalSpec(np.ones(5), norm, 3, 11, 6)
+    np.testing.assert_array_equal(back.normalizer.inv_std, norm.inv_std)
+    ev = EvalSpec(np.ones(5), norm, 3, 11, 6, fixed_seeds=True)
     kind, job, back = codec.unpack_context(codec.pack_context(EVAL, 2, ev))
-    assert kind == EVAL and back.episodes == 6 and back.iteration == 11
+    assert kind == EVAL and back.size == 6 and back.iteration == 11 and back.fixed_seeds
+    assert back.episode_seeds(range(2, 4)) == [2, 3]
     assert codec.unpack_context(codec.pack_context(STOP, -1))[0] == STOP
     part = _partial(np.random.default_rng(3), np.arange(4, 7))
     rep = codec.unpack_result(codec.pack_result(TRAIN, 9, 4, 7, 3, part, (1.0, 2.0, 3.0)))
@@ -136,9 +142,9 @@ def test_codec_round_trips():
 def test_tasks_and_lookahead():
     assert cut([(0, 5), (8, 10)], 2) == [(0, 2), (2, 4), (4, 5), (8, 10)]
     with pytest.raises(ValueError, match="pair"):
-        cut([(0, 6)], 3, even=True)
+        cut([(0, 6)], 3, unit=Candidates.unit)
     cand = Candidates(1, 4, np.zeros(3), 0.1, ObsNormalizer.identity(2), 2, 1, 0.0)
-    later = ahead(cand, 2)
+    later = cand.advance(2)
     assert later.iteration == 6 and later.theta is cand.theta
     assert later.episode_seeds([0], 0) == Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0).episode_seeds([0], 0)
 
@@ -156,7 +162,7 @@ def test_task_size_grows_only_while_tasks_are_too_cheap():
     fixed = TaskSizer(base=3, largest=8, adaptive=False)  # train.task_size set
     fixed.observe(8, 1e-6)
     assert fixed.size == 3 and fixed.largest == 3
-    paired = TaskSizer(base=2, largest=5, adaptive=True, even=True)  # bounded staleness: whole +/- pairs
+    paired = TaskSizer(base=2, largest=5, adaptive=True, unit=2)  # bounded staleness: whole +/- pairs
     paired.observe(10, 3e-3)
     assert paired.size == 6 and paired.largest == 6
 
@@ -238,6 +244,20 @@ def test_dynamic_workflows_match_the_serial_algorithm(tmp_path, cli_env, workflo
     assert_same_run(ref, tmp_path / workflow)
     roles = {r["rank"]: r["role"] for r in RunDir(tmp_path / workflow).timing()}
     assert roles[0] == "learner" and len(roles) == procs
+
+
+@mpi
+def test_the_es_agent_trains_cartpole_to_500_under_every_workflow(tmp_path, cli_env):
+    """The second agent uses the protocol only: each workflow runs it unchanged, bit for bit the
+    serial run, which reaches the 500 limit."""
+    ref = serial(ES_CARTPOLE, tmp_path / "serial", cli_env).path
+    assert [r["eval_return"] for r in RunDir(ref).metrics() if r["eval_return"] is not None][-1] == 500.0
+    for workflow, procs in (("sync", 2), ("async", 3), ("rma", 3)):
+        res = exarl_cli(["train", *ES_CARTPOLE, "--out", str(tmp_path / workflow), "-n", str(procs),
+                         "--workflow", workflow], cli_env)
+        assert res.returncode == 0, res.stderr
+        assert_same_run(ref, tmp_path / workflow)
+        assert RunDir(tmp_path / workflow).metrics()[-1]["eval_return"] == 500.0
 
 
 @mpi

@@ -1,54 +1,22 @@
-"""An actor: owns an env pool and a policy, turns candidate indices into rollout results.
+"""An actor: owns an env pool and a policy, turns a job spec's candidate indices into results.
 
-Every workflow runs the same actor on each rank; only how indices reach it differs.
+Every workflow runs the same actor on each rank; only how indices reach it differs. The actor
+runs any :class:`~exarl.jobs.JobSpec` -- an agent's training candidates or an evaluation of
+theta (:class:`~exarl.jobs.EvalSpec`) -- and knows nothing of the agent behind it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from exarl import noise
-from exarl.agents.ars import Candidates
 from exarl.config import Config, EnvConfig
 from exarl.envs import make_pool
-from exarl.normalizer import ObsNormalizer
+from exarl.jobs import JobSpec, Partial
 from exarl.policies import ActionHead, Policy, make_policy
 from exarl.rollout import run_episodes
-
-
-@dataclass
-class Partial:
-    """Results for a subset of candidates (``indices``), mergeable into an iteration's Results.
-
-    Observation statistics travel as per-candidate sums, not as pooled statistics: the learner
-    adds them up in candidate order (:func:`exarl.workflows.combine`), which gives the same bits
-    however the candidates were split over actors. (Merging pooled per-block statistics would
-    not: floating-point addition is not associative.)
-    """
-
-    indices: np.ndarray
-    """(n,) candidate indices (or evaluation episode ids)."""
-    returns: np.ndarray
-    """(n,) mean return over the candidate's episodes."""
-    steps: np.ndarray
-    """(n,) env steps used."""
-    obs_sum: np.ndarray
-    """(n, obs_dim) sum of the observations each candidate's policy saw."""
-    obs_sq: np.ndarray
-    """(n, obs_dim) sum of their squares."""
-    env_s: float = 0.0
-    """Seconds the rollouts spent inside the env (the simulation)."""
-
-    @classmethod
-    def of_returns(cls, indices, returns: np.ndarray, obs_dim: int, env_s: float = 0.0) -> Partial:
-        """Evaluation results: returns only (evaluation feeds no statistics)."""
-        n = len(returns)
-        return cls(np.asarray(indices, dtype=np.int64), np.asarray(returns, dtype=np.float64),
-                   np.zeros(n, dtype=np.int64), np.zeros((n, obs_dim)), np.zeros((n, obs_dim)), env_s)
 
 
 def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
@@ -90,24 +58,27 @@ class Actor:
     def obs_dim(self) -> int:
         return self.pool.observation_space.shape[0]
 
-    def run(self, candidates: Candidates, indices) -> Partial:
-        """Every episode of every candidate in ``indices``; the return is the episode mean."""
+    def run(self, spec: JobSpec, indices) -> Partial:
+        """Every episode of every candidate in ``indices``; the return is the episode mean.
+
+        Candidates run ``pool size // spec.episodes`` at a time (``batch`` for training, all the
+        pool's copies for one-episode evaluation candidates)."""
         indices = np.asarray(indices, dtype=np.int64)
-        self._fit(len(indices))
-        n_ep = candidates.episodes
+        n_ep = spec.episodes
+        self._fit(-(-len(indices) * n_ep // self.episodes))
         returns = np.zeros(len(indices))
         steps = np.zeros(len(indices), dtype=np.int64)
         obs_sum = np.zeros((len(indices), self.obs_dim))
         obs_sq = np.zeros((len(indices), self.obs_dim))
         env_s = 0.0
-        for start in range(0, len(indices), self.batch):
-            chunk = slice(start, start + self.batch)
+        per_chunk = max(1, self.pool.num_envs // n_ep)
+        for start in range(0, len(indices), per_chunk):
+            chunk = slice(start, start + per_chunk)
             idx = indices[chunk]
             n = len(idx)
-            net = self._bind(np.repeat(candidates.params(idx), n_ep, axis=0))
-            seeds = np.array([candidates.episode_seeds(idx, e) for e in range(n_ep)]).T.reshape(-1)
-            out = run_episodes(self.pool, net, self.head, candidates.normalizer, seeds.tolist(),
-                               candidates.reward_shift)
+            net = self._bind(np.repeat(spec.params(idx), n_ep, axis=0))
+            seeds = np.array([spec.episode_seeds(idx, e) for e in range(n_ep)]).T.reshape(-1)
+            out = run_episodes(self.pool, net, self.head, spec.normalizer, seeds.tolist(), spec.reward_shift)
             env_s += out.env_s
             rows = lambda a: a[:n * n_ep].reshape(n, n_ep, *a.shape[1:])  # noqa: E731
             for e in range(n_ep):  # summed in episode order: the same bits however rows are pooled
@@ -116,27 +87,6 @@ class Actor:
                 obs_sum[chunk] += rows(out.obs_sum)[:, e]
                 obs_sq[chunk] += rows(out.obs_sq)[:, e]
         return Partial(indices, returns, steps, obs_sum, obs_sq, env_s)
-
-    def evaluate(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
-                 episodes: int | range) -> np.ndarray:
-        """Returns of theta itself, no reward shift; feeds no normalizer (env seconds: ``last_env_s``).
-
-        ``episodes``: a count (episodes 0..n-1) or the range of episode ids to run (a workflow
-        splits one evaluation over actors); episode e always starts from the same seed (seed e
-        itself under ``agent.env_seeds = "fixed"``: the training set).
-        """
-        ids_all = range(episodes) if isinstance(episodes, int) else episodes
-        self._fit(-(-len(ids_all) // self.episodes))
-        fixed = self.config.agent.env_seeds == "fixed"
-        returns, self.last_env_s = [], 0.0
-        for start in range(0, len(ids_all), self.pool.num_envs):
-            ids = ids_all[start:start + self.pool.num_envs]
-            net = self._bind(np.repeat(theta[None], len(ids), axis=0))
-            seeds = list(ids) if fixed else [noise.eval_seed(seed, iteration, e) for e in ids]
-            out = run_episodes(self.pool, net, self.head, normalizer, seeds)
-            self.last_env_s += out.env_s
-            returns.extend(out.returns[:len(ids)])
-        return np.array(returns)
 
     def _fit(self, n: int) -> None:
         """Grow the pool towards ``n`` candidates (never past ``max_batch``)."""

@@ -7,7 +7,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from exarl import noise
+from exarl import seeding
 from exarl.config import Config, EnvConfig, from_dict, load_config
 from exarl.envs import make_pool
 from exarl.errors import EnvError, RunDirError, cut
@@ -92,7 +92,7 @@ def evaluate_policy(path: str | Path, episodes: int = 10, seed: int = 0, batch: 
                     env: EnvConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Returns and lengths (episodes,) of a saved policy on its env (or ``env``), no reward shift.
 
-    Episode e starts from ``noise.test_seed(seed, e)``; ``batch`` episodes run together.
+    Episode e starts from ``seeding.test_seed(seed, e)``; ``batch`` episodes run together.
     """
     policy = LoadedPolicy(path)
     env = env or EnvConfig(**policy.meta["env"])
@@ -103,7 +103,7 @@ def evaluate_policy(path: str | Path, episodes: int = 10, seed: int = 0, batch: 
         for start in range(0, episodes, pool.num_envs):
             ids = range(start, min(start + pool.num_envs, episodes))
             net = policy.policy.bind(np.repeat(policy.theta[None], pool.num_envs, axis=0))
-            out = run_episodes(pool, net, policy.head, policy.normalizer, [noise.test_seed(seed, e) for e in ids])
+            out = run_episodes(pool, net, policy.head, policy.normalizer, [seeding.test_seed(seed, e) for e in ids])
             returns.extend(out.returns[:len(ids)])
             lengths.extend(out.steps[:len(ids)])
     finally:

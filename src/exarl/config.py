@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exarl.agents.ars import ENV_SEEDINGS
 from exarl.errors import ConfigError, cut, shown
 
 
@@ -33,99 +32,122 @@ MAX_HIDDEN_WEIGHTS = 100_000_000
 """Upper bound of the weights between hidden layers (8 bytes each, per candidate)."""
 
 
+ENV_SEEDINGS = ("pair", "iteration", "fixed")
+"""Which candidates share env seeds: ``pair`` — the + and - member of a direction (common random
+numbers); ``iteration`` — every candidate of an iteration; ``fixed`` — episode e of every
+candidate, in every iteration, starts from env seed e (a fixed training set)."""
+
+
+# Every field's docstring documents its key: the first paragraph is its row in README.md's
+# configuration tables (see :func:`config_tables`, checked by tests/test_config_docs.py), written
+# in Markdown; later paragraphs are details for the code's readers.
+
 @dataclass
 class EnvConfig:
     id: str = "Pendulum-v1"
-    """Gymnasium id, an exarl env id (see ``exarl envs``) or a ``module:Class`` entry point."""
+    """Gymnasium id, an exarl env id (`exarl envs`) or a `module:Class` entry point"""
     kwargs: dict = field(default_factory=dict)
-    """Keyword arguments passed to the environment's constructor."""
+    """keyword arguments passed to the environment's constructor"""
     max_episode_steps: int = 0
-    """Episode step limit; 0 keeps the environment's own limit."""
+    """episode step limit; 0 keeps the environment's own limit"""
 
 
 @dataclass
 class PolicyConfig:
     kind: str = "mlp"
-    """``linear``, ``mlp`` or ``lstm``."""
+    """`linear`, `mlp` or `lstm`"""
     hidden: list[int] = field(default_factory=lambda: [16])
-    """Hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear."""
+    """hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear"""
     activation: str = "tanh"
-    """Hidden activation of mlp: ``tanh`` or ``relu``."""
+    """hidden activation of mlp: `tanh` or `relu`"""
     bias: bool = True
-    """Whether layers have a bias (the linear policy of Mania et al. has none)."""
+    """whether layers have a bias (the linear policy of Mania et al. has none)"""
     squash: str = "tanh"
-    """Box actions: ``tanh`` squashes outputs into the bounds (output 0 = the middle), ``clip``
-    clips them (output 0 = action 0 when the bounds hold it: zero parameters do nothing)."""
+    """Box actions: `tanh` squashes outputs into the bounds (output 0 = the middle), `clip` clips
+    them (output 0 = action 0 when the bounds hold it: zero parameters do nothing)"""
 
 
 @dataclass
 class AgentConfig:
+    """The agent's settings: ARS and the ES read the same section (``kind`` picks one)."""
+
+    kind: str = "ars"
+    """`ars` (ARS/PARS: the top b directions) or `es` (an OpenAI-ES-style antithetic ES: all 2N
+    candidates, centered-rank fitness shaping)"""
     n_directions: int = 4
-    """N: random directions per iteration (2N candidates)."""
+    """N: random directions per iteration (2N candidates)"""
     top_directions: int = 1
-    """b: directions kept for the update, ranked by max(r+, r-)."""
+    """b: directions kept for the update, ranked by max(r+, r−) (ars)"""
     step_size: float = 0.018
-    """eta: step size of the update."""
+    """η: step size of the update"""
     noise: float = 0.1
-    """sigma: standard deviation of the parameter perturbation."""
+    """σ: standard deviation of the parameter perturbation"""
     decay: float = 1.0
-    """epsilon: eta and sigma are multiplied by it after every iteration."""
+    """ε: η and σ are multiplied by it after every iteration"""
     normalize_obs: bool = True
-    """V2 (true): observations normalized by the running statistics of all training states."""
+    """V2 (true): observations normalized by the running statistics of all training states"""
     reward_shift: float = 0.0
-    """Subtracted from every training reward (cancels an alive bonus); never in evaluation."""
+    """subtracted from every training reward (cancels an alive bonus); never in evaluation"""
     episodes_per_candidate: int = 1
-    """Episodes averaged for each candidate's return."""
+    """episodes averaged for each candidate's return"""
     env_seeds: str = "pair"
-    """Which episodes share env seeds: ``pair`` (the ± candidates of a direction), ``iteration``
-    (all 2N candidates of an iteration: top-b ranks directions on the same starts, not on lucky
-    ones) or ``fixed`` (episode e of every candidate and of the in-training evaluation starts
-    from seed e, every iteration: a fixed training set, e.g. the grid env's training cases)."""
+    """which episodes share env seeds: `pair` (the ± candidates of a direction), `iteration` (all
+    2N candidates of an iteration: top-b ranks directions on equal starts) or `fixed` (episode e
+    of every candidate and of the in-training evaluation starts from seed e, every iteration: a
+    fixed training set)
+
+    ``iteration`` makes top-b rank directions on the same starts, not on lucky ones; ``fixed`` is
+    e.g. the grid env's training cases (see :data:`ENV_SEEDINGS`)."""
     init: str = "zero"
-    """Initial parameters: ``zero``, ``random`` (weights N(0, 1/fan_in), biases 0, from the seed)
-    or ``random-output0`` (random, but a zero output layer: the policy starts at output 0 while
-    its hidden layers already respond to the input; with LSTMs, from all-zero parameters only
-    the output bias gets a first-order gradient)."""
+    """initial parameters: `zero`, `random` (N(0, 1/fan_in) weights, from the seed) or
+    `random-output0` (random, with a zero output layer: the policy starts at output 0)
+
+    Biases start at 0 either way. ``random-output0``: the hidden layers already respond to the
+    input; with LSTMs, from all-zero parameters only the output bias gets a first-order gradient."""
 
 
 @dataclass
 class TrainConfig:
     iterations: int = 100
-    """Number of PARS iterations."""
+    """number of iterations (ask, rollouts, tell)"""
     max_env_steps: int = 0
-    """Stop once this many training env steps are done; 0 = no step budget."""
+    """stop once this many training env steps are done; 0 = no step budget"""
     seed: int = 0
-    """One seed reproduces the whole run (directions, env seeds, init)."""
+    """one seed reproduces the whole run (directions, env seeds, init)"""
     eval_every: int = 10
-    """Evaluate the current policy every this many iterations (0 = never, except at the end)."""
+    """evaluate the current policy every this many iterations (0 = only at the end)"""
     eval_episodes: int = 5
-    """Episodes per evaluation."""
+    """episodes per evaluation"""
     checkpoint_every: int = 10
-    """Write a checkpoint every this many iterations (and always at the end)."""
+    """write a checkpoint every this many iterations (and always at the end)"""
     keep_checkpoints: int = 3
-    """Number of most recent checkpoints kept."""
+    """number of most recent checkpoints kept"""
     batch: int = 0
-    """Candidates stepped together in one process (0 = all of this actor's candidates: its block
-    under sync, its task under async/rma)."""
+    """candidates stepped together in one process (0 = all of this actor's candidates: its block
+    under sync, its task under async/rma)"""
     workflow: str = "sync"
-    """``sync``, ``async`` or ``rma`` (the latter two need MPI ranks: a learner and >= 1 actor)."""
+    """`sync`, `async` or `rma` (the latter two need MPI ranks: a learner and ≥ 1 actor)"""
     procs_per_env: int = 1
-    """MPI ranks per environment: groups of this many ranks run one env (its constructor gets
-    the group communicator as ``comm``); the group's first rank is the actor."""
+    """MPI ranks per environment (the env constructor gets the group communicator as `comm`)
+
+    Groups of this many ranks run one env; the group's first rank is the actor."""
     max_staleness: int = 0
-    """async/rma: results computed at theta_{j-s}, s <= this, are accepted for iteration j
-    (0 = exact ARS). With s > 0 idle actors start the next iterations' candidates around the
-    current theta instead of waiting for the slowest rollout of this one."""
+    """async/rma: accept results computed at θ_{j−s}, s ≤ this (0 = exact: the serial algorithm)
+
+    With s > 0 idle actors start the next iterations' candidates around the current theta
+    instead of waiting for the slowest rollout of this one."""
     task_size: int = 0
-    """async/rma: candidates per task (0 = adaptive: about 2N / (4 x actors), grown up to
-    2N / actors while measured rollouts would make a task last under 2 ms); even when
-    max_staleness > 0, so a +/- pair is evaluated at one theta."""
+    """async/rma: candidates per task (0 = adaptive: about 2N / (4 × actors), larger while tasks
+    would last under 2 ms)
+
+    Grown up to 2N / actors; with max_staleness > 0 always whole antithetic pairs, so a +/- pair
+    is evaluated at one theta."""
     task_timeout_s: float = 0.0
-    """MPI workflows: stop the run, naming the rank and task, if a task takes longer than this
-    (0 = no limit)."""
+    """MPI workflows: stop cleanly, naming rank and task, if a task takes longer (0 = no limit)"""
     blas_threads: int = 1
-    """BLAS/OpenMP threads of every training process (0 = the libraries' defaults): small matrix
-    products run fastest on one, and MPI ranks should not fight over cores."""
+    """BLAS/OpenMP threads of every training process (0 = the libraries' defaults)
+
+    Small matrix products run fastest on one, and MPI ranks should not fight over cores."""
 
 
 @dataclass
@@ -137,6 +159,7 @@ class Config:
 
     def validate(self) -> Config:
         """Check ranges and choices; raise ConfigError naming every bad key at once."""
+        from exarl.agents import AGENTS
         from exarl.policies import SQUASHES  # imports gymnasium: not at import time
 
         a, t, p = self.agent, self.train, self.policy
@@ -146,6 +169,7 @@ class Config:
         pool = (t.batch or 2 * a.n_directions) * a.episodes_per_candidate
         hidden_weights = sum(x * y for x, y in zip(p.hidden, p.hidden[1:])) if p.kind != "linear" else 0
         problems = [
+            (a.kind not in AGENTS, f"agent.kind = {a.kind!r} must be one of {', '.join(AGENTS)}"),
             (a.n_directions < 1, "agent.n_directions must be >= 1"),
             (a.n_directions > MAX_SIZE, f"agent.n_directions = {a.n_directions} must be <= {MAX_SIZE:,}"),
             (not 1 <= a.top_directions <= a.n_directions,
@@ -378,20 +402,30 @@ def _read_toml(path: Path) -> dict[str, Any]:
     return data
 
 
-def field_docs() -> dict[str, list[tuple[str, Any, str]]]:
-    """Per section: (key, default, docstring) — used by the README's config reference."""
+def field_docs(section: str) -> list[tuple[str, Any, str]]:
+    """(key, default, docstring) of every key of a section, in order (the docstrings are read from
+    the source: dataclasses keep none)."""
     import ast
     import inspect
 
-    docs: dict[str, list[tuple[str, Any, str]]] = {}
-    for section, cls in SECTIONS.items():
-        tree = ast.parse(inspect.getsource(cls))
-        body = tree.body[0].body
-        notes = {}
-        for node, nxt in zip(body, body[1:]):
-            if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
-                notes[node.target.id] = nxt.value.value
-        defaults = dataclasses.asdict(cls())
-        docs[section] = [(k, defaults[k], notes.get(k, "")) for k in defaults]
-    return docs
+    cls = SECTIONS[section]
+    body = ast.parse(inspect.getsource(cls)).body[0].body
+    notes = {node.target.id: inspect.cleandoc(nxt.value.value) for node, nxt in zip(body, body[1:])
+             if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)}
+    defaults = dataclasses.asdict(cls())
+    return [(key, defaults[key], notes.get(key, "")) for key in defaults]
 
+
+def config_table(section: str) -> str:
+    """README.md's table of a section: key, default (TOML) and meaning (the first paragraph of the
+    key's docstring)."""
+    rows = [f"**[{section}]**", "", "| key | default | meaning |", "|---|---|---|"]
+    for key, default, doc in field_docs(section):
+        meaning = " ".join(doc.split("\n\n")[0].split())
+        rows.append(f"| `{key}` | `{_toml_value(default)}` | {meaning} |")
+    return "\n".join(rows) + "\n"
+
+
+def config_tables() -> str:
+    """The four tables of README.md's Configuration section, as Markdown."""
+    return "\n".join(config_table(section) for section in SECTIONS)

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exarl.agents.ars import ARSState
+from exarl.agents.antithetic import SearchState
 from exarl.config import Config, load_config
 from exarl.errors import ConfigError, RunDirError, cut
 from exarl.normalizer import ObsNormalizer, RunningStats
@@ -58,7 +58,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 @dataclass
 class Checkpoint:
-    state: ARSState
+    state: SearchState
     wall_time_s: float
     path: Path | None = None
     skipped: list[str] = field(default_factory=list)
@@ -255,7 +255,7 @@ class RunDir:
             _atomic_write(self.timing_path, out.getvalue().encode())
 
     # -- checkpoints ------------------------------------------------------------------------
-    def save_checkpoint(self, state: ARSState, wall_time_s: float, keep: int) -> Path:
+    def save_checkpoint(self, state: SearchState, wall_time_s: float, keep: int) -> Path:
         self.checkpoint_dir.mkdir(exist_ok=True)
         path = self.checkpoint_dir / f"ckpt_{state.iteration:06d}.npz"
         buf = io.BytesIO()
@@ -313,7 +313,7 @@ def read_checkpoint(path: Path) -> Checkpoint:
             theta = np.asarray(z["theta"], dtype=np.float64).copy()
             stats = RunningStats(float(z["stats_count"]), np.asarray(z["stats_mean"], dtype=np.float64).copy(),
                                  np.asarray(z["stats_m2"], dtype=np.float64).copy())
-            state = ARSState(theta, float(z["step_size"]), float(z["noise"]), int(z["iteration"]), stats,
+            state = SearchState(theta, float(z["step_size"]), float(z["noise"]), int(z["iteration"]), stats,
                              int(z["env_steps"]))
             wall = float(z["wall_time_s"])
     except UNREADABLE as err:
@@ -334,7 +334,7 @@ def _reason(err: BaseException) -> str:
     return " ".join(str(err).split())[:120] or type(err).__name__
 
 
-def _state_problem(state: ARSState) -> str | None:
+def _state_problem(state: SearchState) -> str | None:
     stats = state.obs_stats
     if state.theta.ndim != 1 or stats.mean.ndim != 1 or stats.mean.shape != stats.m2.shape:
         return "arrays of the wrong shape"

@@ -9,14 +9,15 @@ from typing import Callable
 
 import numpy as np
 
-from exarl import noise
+from exarl import seeding
 from exarl._version import __version__
 from exarl.actor import Actor, build_policy, probe_spaces
-from exarl.agents.ars import ARS, ARSParams, ARSState
+from exarl.agents import SearchState, make_agent
 from exarl.config import Config
+from exarl.jobs import EvalSpec
 from exarl.runs import Checkpoint, RunDir
 from exarl.threads import pin_blas_threads
-from exarl.workflows import Workflow
+from exarl.workflows.base import Workflow
 from exarl.workflows.comm import WorkerError
 from exarl.workflows.sync import LocalSync
 
@@ -26,7 +27,7 @@ class Run:
     """A finished (or interrupted) training run."""
 
     path: Path
-    state: ARSState
+    state: SearchState
     metrics: list[dict] = field(default_factory=list)
     interrupted: bool = False
 
@@ -48,41 +49,36 @@ class Trainer:
         self.config = config
         pin_blas_threads(config.train.blas_threads)
         self.policy, self.head = build_policy(config, *probe_spaces(config.env))
+        self.agent = make_agent(config, self.policy.n_params)
         if workflow is None:
-            workflow = LocalSync(Actor(config, config.train.batch or 2 * config.agent.n_directions))
+            workflow = LocalSync(Actor(config, config.train.batch or self.agent.size))
         self.workflow = workflow
         self.on_iteration = on_iteration or (lambda row: None)
-        a = config.agent
-        self.agent = ARS(ARSParams(
-            n_params=self.policy.n_params, n_directions=a.n_directions, top_directions=a.top_directions,
-            decay=a.decay, normalize_obs=a.normalize_obs, reward_shift=a.reward_shift,
-            episodes_per_candidate=a.episodes_per_candidate, env_seeds=a.env_seeds,
-            seed=config.train.seed))
 
-    def initial_state(self) -> ARSState:
+    def initial_state(self) -> SearchState:
         a, seed = self.config.agent, self.config.train.seed
         if a.init == "zero":
             theta0 = np.zeros(self.policy.n_params)
         else:  # random, or random with a zero output layer: the initial policy outputs 0
             zero = self.policy.output_blocks if a.init == "random-output0" else ()
-            theta0 = self.policy.layout.init(noise.generator(seed, noise.INIT), zero)
-        return self.agent.init(theta0, a.step_size, a.noise, self.policy.obs_dim)
+            theta0 = self.policy.layout.init(seeding.generator(seed, seeding.INIT), zero)
+        return self.agent.init(theta0, self.policy.obs_dim)
 
     def resume_checkpoint(self, run: RunDir) -> Checkpoint:
         """The checkpoint ``run`` resumes from: the newest readable one of this config's policy and
         env (newer damaged or foreign ones are listed in its ``skipped``); RunDirError if none is."""
         return run.latest_checkpoint(self.policy.n_params, self.policy.obs_dim)
 
-    def resume_state(self, ckpt: Checkpoint | None = None) -> tuple[ARSState, float]:
+    def resume_state(self, ckpt: Checkpoint | None = None) -> tuple[SearchState, float]:
         ckpt = ckpt or self.resume_checkpoint(self.run)
         self.run.truncate_metrics(ckpt.state.iteration)
         return ckpt.state, ckpt.wall_time_s
 
-    def _done(self, state: ARSState) -> bool:
+    def _done(self, state: SearchState) -> bool:
         t = self.config.train
         return state.iteration >= t.iterations or (t.max_env_steps > 0 and state.env_steps >= t.max_env_steps)
 
-    def _eval_due(self, state: ARSState) -> bool:
+    def _eval_due(self, state: SearchState) -> bool:
         every = self.config.train.eval_every
         return self._done(state) or (every > 0 and state.iteration % every == 0)
 
@@ -100,17 +96,17 @@ class Trainer:
         try:
             while not self._done(state):
                 t0 = time.perf_counter()
-                candidates = self.agent.ask(state)
-                results = self.workflow.evaluate(candidates)
+                spec = self.agent.ask(state)
+                results = self.workflow.run_candidates(spec)
                 t1 = time.perf_counter()
-                state, row = self.agent.tell(state, candidates, results)
+                state, row = self.agent.tell(state, spec, results)
                 t2 = time.perf_counter()
                 if self._eval_due(state):
                     returns = self.evaluate(state)
                     row.update(eval_return=float(returns.mean()), eval_std=float(returns.std()))
                 t3 = time.perf_counter()
                 row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
-                           rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2, **results.extra)
+                           rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2)
                 self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
                 self.run.append_metrics(row)
                 if state.iteration % t.checkpoint_every == 0:
@@ -137,13 +133,14 @@ class Trainer:
         row.update(comm_s=learner["comm_s"], idle_s=learner["idle_s"],
                    utilization=float(np.mean([r["utilization"] for r in actors])) if actors else 0.0)
 
-    def evaluate(self, state: ARSState) -> np.ndarray:
+    def evaluate(self, state: SearchState) -> np.ndarray:
         """Returns of theta itself on ``eval_episodes`` seeded episodes (no normalizer update)."""
-        normalizer = self.agent.normalizer(state)
-        return self.workflow.evaluate_policy(state.theta, normalizer, self.config.train.seed, state.iteration,
-                                             self.config.train.eval_episodes)
+        t = self.config.train
+        spec = EvalSpec(state.theta, self.agent.normalizer(state), t.seed, state.iteration, t.eval_episodes,
+                        fixed_seeds=self.config.agent.env_seeds == "fixed")
+        return self.workflow.evaluate_policy(spec)
 
-    def save_policy(self, state: ARSState) -> None:
+    def save_policy(self, state: SearchState) -> None:
         normalizer = self.agent.normalizer(state)
         meta = {
             "exarl_version": __version__,

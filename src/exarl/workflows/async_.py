@@ -3,7 +3,8 @@
 The learner (world rank 0) keeps one receive posted per actor; an actor that reports gets
 the next task at once, so a long episode delays only its own actor. A task message is a small
 header (kind, job, candidate range) and, the first time an actor sees a job, the job's context
-(theta, normalizer, seeds and scalars): theta crosses the network once per actor and job. The
+(the packed job spec: for ARS theta, normalizer, seeds and scalars): theta crosses the network
+once per actor and job. The
 scheduling (jobs, bounded staleness) is :class:`~exarl.workflows.dynamic.DynamicLearner`'s.
 """
 
@@ -125,9 +126,9 @@ def serve_async(runner: Runner, leaders, codec: Codec, world_rank: int, max_rows
     buf = np.zeros(TASK_HEAD + codec.ctx_size)
     out = np.zeros(codec.result_size(max_rows) + ERROR_ROOM)
     backoff, send_backoff = Backoff(bell=bell), Backoff()
-    idle = comm = 0.0
+    idle_s = comm_s = 0.0
     while True:
-        idle += wait(leaders.Irecv(buf, source=0, tag=TASK_TAG), backoff)
+        idle_s += wait(leaders.Irecv(buf, source=0, tag=TASK_TAG), backoff)
         kind, job, start, stop, with_ctx, _ = (int(v) for v in buf[:TASK_HEAD].view(np.int64))
         if kind == STOP:
             runner.stop_members()
@@ -136,13 +137,13 @@ def serve_async(runner: Runner, leaders, codec: Codec, world_rank: int, max_rows
             if with_ctx:
                 runner.context(job, buf[TASK_HEAD:])
             partial, rollout = runner.run(kind, job, start, stop)
-            msg = codec.pack_result(kind, job, start, stop, world_rank, partial, (rollout, comm, idle), out=out)
+            msg = codec.pack_result(kind, job, start, stop, world_rank, partial, (rollout, comm_s, idle_s), out=out)
         except Exception as err:  # the learner stops the run, naming this rank and task
             msg = codec.pack_error(kind, job, start, stop, world_rank, describe_exception(err), out=out,
                                    limit=ERROR_ROOM)
-        idle = 0.0
+        idle_s = 0.0
         t0 = time.perf_counter()
         request = leaders.Isend([msg, MPI.DOUBLE], dest=0, tag=RESULT_TAG)
         ring(bell, 0)
         wait(request, send_backoff)
-        comm = time.perf_counter() - t0
+        comm_s = time.perf_counter() - t0

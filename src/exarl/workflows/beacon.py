@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from exarl.workflows.kinds import describe_task
+
 JOB_DIR_VAR = "EXARL_JOB_DIR"
 FIELDS = ("pid", "host", "role", "state", "kind", "iteration", "start", "stop")
 ROLES = ("learner", "learner+actor", "actor", "env-group member")
@@ -62,8 +64,6 @@ class RankState:
         """What the rank was running, in words."""
         if self.state != BUSY:
             return "between tasks"
-        from exarl.workflows.tasks import describe_task
-
         return f"while running iteration {self.iteration}, {describe_task(self.kind, self.start, self.stop)}"
 
 

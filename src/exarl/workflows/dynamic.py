@@ -8,11 +8,12 @@ closing a job leaves a claimed prefix and an unclaimed rest.
 
 Bounded staleness (``train.max_staleness`` = s): while the learner waits for the last results of
 iteration j and every posted task is already running, it posts a *speculative* job for
-iteration j + a (a <= s) perturbing theta_j (:func:`~exarl.workflows.tasks.ahead`). When the
-trainer then asks for iteration j + a with the real theta, the speculative job is closed: its
-claimed tasks count (computed at most a versions ago), the unclaimed rest is posted afresh. Tasks
-then start on even indices, so a +/- pair always shares its theta. With s = 0 the learner never
-speculates and the result equals the serial algorithm.
+iteration j + a (a <= s): the agent's spec advanced by a (``spec.advance(a)``, for ARS: the
+directions of j + a around theta_j). When the trainer then asks for iteration j + a with the real
+theta, the speculative job is closed: its claimed tasks count (computed at most a versions ago),
+the unclaimed rest is posted afresh. Tasks then start and end on multiples of the spec's
+``unit``, so a +/- pair always shares its theta. With s = 0 the learner never speculates and the
+result equals the serial algorithm.
 """
 
 from __future__ import annotations
@@ -23,19 +24,17 @@ from typing import Protocol
 
 import numpy as np
 
-from exarl.agents.ars import Candidates, Results
-from exarl.normalizer import ObsNormalizer
-from exarl.workflows import combine
+from exarl.jobs import EvalSpec, JobSpec, Results, combine
 from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Backoff, WorkerError
-from exarl.workflows.tasks import ERROR, EVAL, TRAIN, EvalSpec, Report, TimingBook, ahead, cut, describe_task
+from exarl.workflows.tasks import ERROR, EVAL, TRAIN, Report, TimingBook, cut, describe_task
 
 
 @dataclass
 class Job:
     id: int
     kind: int
-    context: Candidates | EvalSpec
+    context: JobSpec
     tasks: list[tuple[int, int]]
     speculative: bool = False
     claimed: int | None = None
@@ -82,12 +81,13 @@ class TaskSizer:
     Small tasks balance the load; each also costs a round trip and a rollout set-up. When the
     measured rollout time per candidate is so small that a ``base``-sized task would last under
     ``min_task_s``, tasks grow until they last that long (never past ``largest``, which still
-    gives every actor a task). With bounded staleness sizes stay even (a +/- pair shares theta).
+    gives every actor a task). Sizes are multiples of ``unit`` (the spec's unit under bounded
+    staleness: a +/- pair shares theta; 1 otherwise).
     """
 
-    def __init__(self, base: int, largest: int, adaptive: bool, even: bool = False, min_task_s: float = 2e-3):
-        self.base, self.adaptive, self.even = base, adaptive, even
-        self.largest = max(base, largest + largest % 2 if even else largest) if adaptive else base
+    def __init__(self, base: int, largest: int, adaptive: bool, unit: int = 1, min_task_s: float = 2e-3):
+        self.base, self.adaptive, self.unit = base, adaptive, unit
+        self.largest = max(base, _round_up(largest, unit)) if adaptive else base
         """The largest size it may choose (actors size their env pools for it)."""
         self.min_task_s = min_task_s
         self._candidates, self._seconds = 0, 0.0
@@ -102,7 +102,11 @@ class TaskSizer:
             return self.base
         per_candidate = self._seconds / self._candidates
         n = min(self.largest, max(self.base, int(np.ceil(self.min_task_s / per_candidate))))
-        return n + n % 2 if self.even else n
+        return _round_up(n, self.unit)
+
+
+def _round_up(n: int, unit: int) -> int:
+    return -(-n // unit) * unit
 
 
 @dataclass
@@ -132,16 +136,16 @@ class DynamicLearner:
         self.work: dict[int, _Iteration] = {}
         self._eval: dict[int, list] = {}
         self._next_id = 0
-        self._base: Candidates | None = None
+        self._base: JobSpec | None = None
         self.backoff = Backoff(bell=transport.bell)
 
     # -- Workflow ------------------------------------------------------------------------------
-    def evaluate(self, candidates: Candidates) -> Results:
-        j, size = candidates.iteration, candidates.size
+    def run_candidates(self, spec: JobSpec) -> Results:
+        j, size = spec.iteration, spec.size
         self._close_speculative()
         work = self.work.setdefault(j, _Iteration(size))
-        self._base = candidates
-        self._post_rest(candidates, work, speculative=False)
+        self._base = spec
+        self._post_rest(spec, work, speculative=False)
         t0 = time.perf_counter()
         self._wait(lambda: work.got == size)
         self.timing.add(0, idle_s=time.perf_counter() - t0)
@@ -150,10 +154,9 @@ class DynamicLearner:
             del self.jobs[job_id]
         return combine(work.parts, size, self.obs_dim)
 
-    def evaluate_policy(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
-                        episodes: int) -> np.ndarray:
+    def evaluate_policy(self, spec: EvalSpec) -> np.ndarray:
         self._close_speculative()
-        spec = EvalSpec(theta, normalizer, seed, iteration, episodes)
+        episodes = spec.size
         size = -(-episodes // self.n_actors)
         job = self._post(EVAL, spec, cut([(0, episodes)], size), speculative=False)
         parts = self._eval[job.id] = []
@@ -182,7 +185,7 @@ class DynamicLearner:
             self.backoff.pause()
         return job
 
-    def _post_rest(self, candidates: Candidates, work: _Iteration, speculative: bool) -> None:
+    def _post_rest(self, spec: JobSpec, work: _Iteration, speculative: bool) -> None:
         """Post the not yet assigned candidates of an iteration as one job."""
         free = np.flatnonzero(~work.assigned)
         if not len(free):
@@ -192,10 +195,10 @@ class DynamicLearner:
             if cur is None or cur != prev + 1:
                 ranges.append((start, int(prev) + 1))
                 start = None if cur is None else int(cur)
-        tasks = cut(ranges, self.sizer.size, even=self.s > 0)
+        tasks = cut(ranges, self.sizer.size, unit=spec.unit if self.s > 0 else 1)
         for a, b in tasks:
             work.assigned[a:b] = True
-        self._post(TRAIN, candidates, tasks, speculative)
+        self._post(TRAIN, spec, tasks, speculative)
 
     def _close_speculative(self) -> None:
         for job in self.jobs.values():
@@ -218,7 +221,7 @@ class DynamicLearner:
                 return
             work = self.work.setdefault(i, _Iteration(base.size))
             if not work.assigned.all():
-                self._post_rest(ahead(base, a), work, speculative=True)
+                self._post_rest(base.advance(a), work, speculative=True)
                 return
 
     # -- reports -------------------------------------------------------------------------------

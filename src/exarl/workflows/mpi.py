@@ -10,7 +10,9 @@ from __future__ import annotations
 from typing import Any
 
 from exarl.actor import Actor, build_policy, probe_spaces
+from exarl.agents import agent_type
 from exarl.config import Config
+from exarl.jobs import EvalSpec
 from exarl.workflows.beacon import Beacon
 from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Layout
@@ -19,26 +21,30 @@ from exarl.workflows.tasks import Codec, Runner
 
 
 def task_sizer(config: Config, n_actors: int) -> TaskSizer:
-    """Candidates per async/rma task: ``train.task_size``, or (0) about 2N / (4 x actors) to start
-    with, grown while tasks are too cheap to pay for their round trip (even when staleness > 0)."""
-    t, two_n = config.train, 2 * config.agent.n_directions
-    base = t.task_size or max(1, two_n // (4 * n_actors))
-    even = t.max_staleness > 0
-    return TaskSizer(base + base % 2 if even else base, -(-two_n // n_actors), adaptive=t.task_size == 0,
-                     even=even)
+    """Candidates per async/rma task: ``train.task_size``, or (0) about size / (4 x actors) to start
+    with, grown while tasks are too cheap to pay for their round trip (whole units of the agent's
+    spec, e.g. +/- pairs, when staleness > 0). ``size``: the agent's candidates per iteration."""
+    t, agent = config.train, agent_type(config.agent.kind)
+    size = agent.population_size(config.agent)
+    unit = agent.spec_type.unit if t.max_staleness > 0 else 1
+    base = t.task_size or max(1, size // (4 * n_actors))
+    return TaskSizer(-(-base // unit) * unit, -(-size // n_actors), adaptive=t.task_size == 0, unit=unit)
 
 
 def start(config: Config, world: Any):
+    """On world rank 0 the Workflow the trainer drives; on any other rank serve until the learner
+    stops, then None. The agent is known here only by its spec type and population size."""
     layout = Layout.of(world, config)
-    t, two_n = config.train, 2 * config.agent.n_directions
+    agent = agent_type(config.agent.kind)
+    t, size = config.train, agent.population_size(config.agent)
     sync = t.workflow == "sync"
     sizer = None if sync else task_sizer(config, layout.n_actors)
-    batch = t.batch or (-(-two_n // layout.n_actors) if sync else sizer.base)
+    batch = t.batch or (-(-size // layout.n_actors) if sync else sizer.base)
     grow_to = None if t.batch or sync else sizer.largest
     actor = Actor(config, batch, comm=layout.group, max_batch=grow_to) if not layout.is_learner or sync else None
     spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
     policy, _ = build_policy(config, *spaces)
-    codec = Codec(policy.n_params, policy.obs_dim)
+    codec = Codec((agent.spec_type, EvalSpec), policy.n_params, policy.obs_dim)
     role = ("learner+actor" if sync else "learner") if layout.is_learner else \
         "actor" if layout.is_actor else "env-group member"
     me = world.Get_rank()
@@ -55,7 +61,7 @@ def start(config: Config, world: Any):
     roles = dict(leaders.allgather((me, role)))  # world rank -> role, in leaders order
     bell = Bell.of(leaders)
     world_ranks = list(roles)
-    max_rows = max(two_n, t.eval_episodes)
+    max_rows = max(size, t.eval_episodes)
     slots = 2 * t.max_staleness + 4
 
     if sync:

@@ -7,7 +7,7 @@ uses slot g mod R of every window:
 * ``ctrl`` (int64): ``posted`` (newest job id), ``stop``; per slot a claim counter holding
   ``g << 32 | next task`` and a completion counter; per actor its current claim (job, task).
 * ``board`` (int64): per slot the job id, kind, number of tasks and the task ranges.
-* ``ctx`` (float64): per slot the job's context (theta, normalizer, seeds and scalars).
+* ``ctx`` (float64): per slot the job's context (the packed job spec).
 * ``res`` (float64): per slot one result header per task and one row per candidate; per actor
   room for an error message.
 
@@ -206,7 +206,7 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
     out = np.zeros(codec.result_size(max_rows) + ERROR_ROOM)
     claim = np.zeros(2, dtype=np.int64)
     backoff = Backoff(bell=bell)
-    g, idle, comm = 0, 0.0, 0.0
+    g, idle_s, comm_s = 0, 0.0, 0.0
     t_idle = time.perf_counter()
     while True:
         if w.read(1):
@@ -223,7 +223,7 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
         if int(board[0]) != g or task >= int(board[2]):
             g += 1  # used up, closed, or the slot has moved on
             continue
-        idle += time.perf_counter() - t_idle
+        idle_s += time.perf_counter() - t_idle
         backoff.reset(1)
         t0 = time.perf_counter()
         kind, start, stop = int(board[1]), int(board[4 + 2 * task]), int(board[5 + 2 * task])
@@ -233,12 +233,12 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
             ctx_w.Get([ctx, MPI_.DOUBLE], 0, s * codec.ctx_size)
             ctx_w.Flush(0)
             runner.context(g, ctx)
-        comm += time.perf_counter() - t0
+        comm_s += time.perf_counter() - t0
         head_at = s * w.RES_SLOT + task * RES_HEAD
         try:
             partial, rollout = runner.run(kind, g, start, stop)
             t0 = time.perf_counter()
-            msg = codec.pack_result(kind, g, start, stop, me, partial, (rollout, comm, idle), out=out)
+            msg = codec.pack_result(kind, g, start, stop, me, partial, (rollout, comm_s, idle_s), out=out)
             rows_at = s * w.RES_SLOT + max_tasks * RES_HEAD + start * codec.row
             res_w.Put([msg[RES_HEAD:], MPI_.DOUBLE], 0, rows_at)
             res_w.Flush(0)
@@ -252,8 +252,8 @@ def serve_rma(runner: Runner, leaders, codec: Codec, world_rank: int, max_tasks:
         res_w.Flush(0)
         w.fetch_op(w.DONE + s, 1, MPI_.SUM)
         ring(bell, 0)
-        comm = time.perf_counter() - t0
-        idle = 0.0
+        comm_s = time.perf_counter() - t0
+        idle_s = 0.0
         t_idle = time.perf_counter()
     runner.stop_members()
     w.free()

@@ -1,8 +1,8 @@
-"""sync: bulk-synchronous rounds; all 2N candidates of an iteration, then the update.
+"""sync: bulk-synchronous rounds; all candidates of an iteration, then the update.
 
 In process (one actor) it is the serial algorithm. Under MPI every round is one context
-message from the learner to each actor (iteration seeds and scalars, theta, frozen
-normalizer) and one result message back; actor a runs the a-th contiguous block of
+message from the learner to each actor (the packed job spec: for ARS the iteration's seeds and
+scalars, theta, frozen normalizer) and one result message back; actor a runs the a-th contiguous block of
 candidates (:func:`~exarl.workflows.blocks`). The learner (rank 0) acts on block 0. The
 messages are point to point, not tree collectives: a tree needs every relaying rank to poll,
 which costs a sleep interval per hop when ranks wait politely (more ranks than cores), and the
@@ -14,17 +14,19 @@ of ranks: each candidate's rollout depends only on its seeds, and
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from exarl.actor import Actor, Partial
-from exarl.agents.ars import Candidates, Results
-from exarl.normalizer import ObsNormalizer
-from exarl.workflows import blocks, combine
+from exarl.jobs import EvalSpec, JobSpec, Partial, Results, combine
+from exarl.workflows.base import blocks
 from exarl.workflows.bell import Bell, ring
 from exarl.workflows.comm import Backoff, WorkerError, wait, wait_all
-from exarl.workflows.tasks import (ERROR, ERROR_ROOM, EVAL, RES_HEAD, STOP, TRAIN, Codec, EvalSpec, Report, Runner,
-                                   TimingBook, describe_exception, describe_task)
+from exarl.workflows.tasks import (ERROR, ERROR_ROOM, EVAL, RES_HEAD, STOP, TRAIN, Codec, Report, Runner, TimingBook,
+                                   describe_exception, describe_task)
+
+if TYPE_CHECKING:
+    from exarl.actor import Actor
 
 CONTEXT_TAG, RESULT_TAG = 11, 12
 
@@ -36,18 +38,17 @@ class LocalSync:
         self.actor = actor
         self.timing = TimingBook({0: "learner+actor"})
 
-    def evaluate(self, candidates: Candidates) -> Results:
+    def _run(self, spec: JobSpec) -> Partial:
         t0 = time.perf_counter()
-        part = self.actor.run(candidates, np.arange(candidates.size))
+        part = self.actor.run(spec, np.arange(spec.size))
         self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1, env_s=part.env_s)
-        return combine([part], candidates.size, self.actor.obs_dim)
+        return part
 
-    def evaluate_policy(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
-                        episodes: int) -> np.ndarray:
-        t0 = time.perf_counter()
-        returns = self.actor.evaluate(theta, normalizer, seed, iteration, episodes)
-        self.timing.add(0, rollout_s=time.perf_counter() - t0, tasks=1, env_s=self.actor.last_env_s)
-        return returns
+    def run_candidates(self, spec: JobSpec) -> Results:
+        return combine([self._run(spec)], spec.size, self.actor.obs_dim)
+
+    def evaluate_policy(self, spec: EvalSpec) -> np.ndarray:
+        return self._run(spec).returns
 
     def take_timing(self, iteration: int, wall_s: float, update_s: float) -> list[dict]:
         return self.timing.take(iteration, wall_s, update_s)
@@ -66,12 +67,12 @@ class _Round:
         self.ctx = np.zeros(codec.ctx_size)
         self.bell = bell
         self.backoff, self.send_backoff = Backoff(bell=bell), Backoff()
-        self._idle = self._comm = 0.0
+        self._idle_s = self._comm_s = 0.0
         self._layouts: dict[int, tuple[list[np.ndarray], np.ndarray]] = {}
 
-    def receive(self) -> tuple[int, int, Candidates | EvalSpec | None]:
+    def receive(self) -> tuple[int, int, JobSpec | None]:
         """Actors: wait for the learner's next context."""
-        self._idle += wait(self.comm.Irecv(self.ctx, source=0, tag=CONTEXT_TAG), self.backoff)
+        self._idle_s += wait(self.comm.Irecv(self.ctx, source=0, tag=CONTEXT_TAG), self.backoff)
         return self.codec.unpack_context(self.ctx)
 
     def layout(self, size: int) -> tuple[list[np.ndarray], np.ndarray]:
@@ -94,18 +95,18 @@ class _Round:
             if stop > start:
                 partial, rollout = self.runner.run(kind, job, start, stop)
             else:
-                partial = Partial.of_returns(np.arange(0), np.zeros(0), self.codec.obs_dim)
-            self.codec.pack_result(kind, job, start, stop, self.world_rank, partial, (rollout, self._comm, self._idle),
-                                   out=out)
+                partial = Partial.empty(self.codec.obs_dim)
+            self.codec.pack_result(kind, job, start, stop, self.world_rank, partial,
+                                   (rollout, self._comm_s, self._idle_s), out=out)
         except Exception as err:  # reported to the learner, which stops the run naming this rank
             self.codec.pack_error(kind, job, start, stop, self.world_rank, describe_exception(err), out=out,
                                   limit=int(counts[self.rank]) - RES_HEAD)
-        self._idle = self._comm = 0.0
+        self._idle_s = self._comm_s = 0.0
         return out, rollout
 
     def send(self, result: np.ndarray) -> None:
         """Actors: hand this round's result to the learner."""
-        self._comm += wait(self.isend(result, 0, RESULT_TAG), self.send_backoff)
+        self._comm_s += wait(self.isend(result, 0, RESULT_TAG), self.send_backoff)
 
     def isend(self, buf: np.ndarray, dest: int, tag: int):
         """Start sending ``buf`` to ``dest`` and ring its bell; the request."""
@@ -155,8 +156,9 @@ class MpiSync:
                 raise WorkerError(f"rank {rep.rank} failed on iteration {ctx.iteration} {rep.task()}: {rep.error}")
             if rep.rank != 0:
                 self.timing.add(rep.rank, rep.rollout_s, rep.comm_s, rep.idle_s, tasks=1, env_s=rep.env_s)
-        comm = (t_wait - t_start) - rollout
-        self.timing.add(0, rollout, comm + (time.perf_counter() - done), done - t_wait, tasks=1, env_s=reports[0].env_s)
+        comm_s = (t_wait - t_start) - rollout
+        self.timing.add(0, rollout, comm_s + (time.perf_counter() - done), done - t_wait, tasks=1,
+                        env_s=reports[0].env_s)
         return reports
 
     def _wait_results(self, requests: list, parts, kind: int, ctx, deadline: float | None) -> None:
@@ -170,13 +172,12 @@ class MpiSync:
         raise WorkerError(f"iteration {ctx.iteration}: no result within train.task_timeout_s = "
                           f"{self.timeout_s:g} s from {what}")
 
-    def evaluate(self, candidates: Candidates) -> Results:
-        reports = self._run(TRAIN, candidates)
-        return combine([r.partial for r in reports], candidates.size, self.codec.obs_dim)
+    def run_candidates(self, spec: JobSpec) -> Results:
+        reports = self._run(TRAIN, spec)
+        return combine([r.partial for r in reports], spec.size, self.codec.obs_dim)
 
-    def evaluate_policy(self, theta: np.ndarray, normalizer: ObsNormalizer, seed: int, iteration: int,
-                        episodes: int) -> np.ndarray:
-        reports = self._run(EVAL, EvalSpec(theta, normalizer, seed, iteration, episodes))
+    def evaluate_policy(self, spec: EvalSpec) -> np.ndarray:
+        reports = self._run(EVAL, spec)
         return np.concatenate([r.partial.returns for r in reports])
 
     def take_timing(self, iteration: int, wall_s: float, update_s: float) -> list[dict]:

@@ -1,70 +1,49 @@
 """What crosses the network, in one place: contexts, tasks and results as flat float64 buffers.
 
-A *context* is what an actor needs to run any task of one job: the iteration's
-:class:`~exarl.agents.ars.Candidates` (seeds and scalars, theta, frozen normalizer) or an
-:class:`EvalSpec`. A *task* is a range ``[start, stop)`` of candidate indices (or evaluation
-episode ids) of a job. A *result* is a header (status, job, range, rank, timings) plus one row
-per index: return, steps, and the per-candidate observation sums that the learner reduces in
-candidate order (bit-identical for any split, see :func:`exarl.workflows.combine`).
+A *context* is what an actor needs to run any task of one job: a job spec (an agent's
+candidates, or an :class:`~exarl.jobs.EvalSpec`), which packs itself (:class:`~exarl.jobs.JobSpec`).
+A *task* is a range ``[start, stop)`` of the job's candidate indices (or evaluation episode
+ids). A *result* is a header (status, job, range, rank, timings) plus one row per index: return,
+steps, and the per-candidate observation sums that the learner reduces in candidate order
+(bit-identical for any split, see :func:`exarl.jobs.combine`). Nothing here knows an agent.
 
 Layouts (P = n_params, d = obs_dim), int fields stored as int64 bit patterns::
 
-    context  [kind job seed iteration n_directions episodes seeding - | noise reward_shift | theta(P) mean(d) inv_std(d)]
+    context  [kind job spec_type - | the spec's own packing (spec_type.packed_size(P, d) floats)]
     result   [status kind job start stop rank nbytes - | rollout_s comm_s idle_s env_s | rows (n, 2 + 2d)]
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import traceback
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from exarl.actor import Actor, Partial
-from exarl.agents.ars import ENV_SEEDINGS, Candidates
-from exarl.normalizer import ObsNormalizer
+from exarl.jobs import JobSpec, Partial
+from exarl.workflows.beacon import Beacon
+from exarl.workflows.comm import wait
+from exarl.workflows.kinds import EVAL, STOP, TRAIN, describe_task
 
 if TYPE_CHECKING:
-    from exarl.workflows.beacon import Beacon
+    from exarl.actor import Actor
 
-TRAIN, EVAL, STOP = 0, 1, 2
+__all__ = ["EVAL", "STOP", "TRAIN", "Codec", "Report", "Runner", "TimingBook", "cut", "describe_exception",
+           "describe_task", "execute"]
+
 OK, ERROR = 0, 1
-CTX_HEAD = 10
+CTX_HEAD = 4
 RES_HEAD = 12
 ERROR_ROOM = 64
 """Floats a result buffer holds beyond its rows, for an error message (512 bytes)."""
 
 
-@dataclass(frozen=True)
-class EvalSpec:
-    """An evaluation of theta itself: episodes ``0..episodes-1`` seeded from (seed, iteration)."""
-
-    theta: np.ndarray
-    normalizer: ObsNormalizer
-    seed: int
-    iteration: int
-    episodes: int
-
-    @property
-    def size(self) -> int:
-        return self.episodes
-
-
-def ahead(candidates: Candidates, a: int) -> Candidates:
-    """Candidates of iteration j + a perturbing the current theta_j (bounded staleness).
-
-    Only the iteration number changes: directions and env seeds are those of iteration j + a;
-    ``ARS.tell`` at iteration j + a uses exactly these directions and the returns, so results
-    computed around a theta up to a versions old are accepted as they are.
-    """
-    return dataclasses.replace(candidates, iteration=candidates.iteration + a)
-
-
-def cut(ranges: Iterable[tuple[int, int]], size: int, even: bool = False) -> list[tuple[int, int]]:
-    """Split index ranges into tasks of at most ``size`` indices (starting on even indices if ``even``)."""
+def cut(ranges: Iterable[tuple[int, int]], size: int, unit: int = 1) -> list[tuple[int, int]]:
+    """Split index ranges into tasks of at most ``size`` indices, each starting and ending on a
+    multiple of ``unit`` (the job spec's unit under bounded staleness: a +/- pair is never split)."""
     tasks = []
     for start, stop in ranges:
         pos = start
@@ -72,8 +51,8 @@ def cut(ranges: Iterable[tuple[int, int]], size: int, even: bool = False) -> lis
             end = min(pos + size, stop)
             tasks.append((pos, end))
             pos = end
-    if even and any(a % 2 or b % 2 for a, b in tasks):
-        raise ValueError(f"task ranges {tasks} split a +/- pair")
+    if unit > 1 and any(a % unit or b % unit for a, b in tasks):
+        raise ValueError(f"task ranges {tasks} split a group of {unit} candidates (a +/- pair)")
     return tasks
 
 
@@ -99,48 +78,29 @@ class Report:
 
 
 class Codec:
-    """Buffer layouts for one run's shapes."""
+    """Buffer layouts for one run's shapes and job spec types (``spec_types[i]`` is packed as type i)."""
 
-    def __init__(self, n_params: int, obs_dim: int):
+    def __init__(self, spec_types: Sequence[type], n_params: int, obs_dim: int):
+        self.spec_types = list(spec_types)
         self.n_params, self.obs_dim = n_params, obs_dim
-        self.ctx_size = CTX_HEAD + n_params + 2 * obs_dim
+        self.ctx_size = CTX_HEAD + max(t.packed_size(n_params, obs_dim) for t in self.spec_types)
         self.row = 2 + 2 * obs_dim
 
     # -- contexts ----------------------------------------------------------------------------
-    def pack_context(self, kind: int, job: int, ctx: Candidates | EvalSpec | None = None,
+    def pack_context(self, kind: int, job: int, spec: JobSpec | None = None,
                      out: np.ndarray | None = None) -> np.ndarray:
         buf = np.zeros(self.ctx_size) if out is None else out
-        ints = buf[:8].view(np.int64)
-        ints[:] = 0
-        ints[0], ints[1] = kind, job
-        if ctx is None:
-            return buf
-        P, d = self.n_params, self.obs_dim
-        if isinstance(ctx, Candidates):
-            ints[2:7] = ctx.seed, ctx.iteration, ctx.n_directions, ctx.episodes, ENV_SEEDINGS.index(ctx.env_seeds)
-            buf[8:10] = ctx.noise, ctx.reward_shift
-        else:
-            ints[2:6] = ctx.seed, ctx.iteration, 0, ctx.episodes
-            buf[8:10] = 0.0, 0.0
-        buf[CTX_HEAD:CTX_HEAD + P] = ctx.theta
-        buf[CTX_HEAD + P:CTX_HEAD + P + d] = ctx.normalizer.mean
-        buf[CTX_HEAD + P + d:CTX_HEAD + P + 2 * d] = ctx.normalizer.inv_std
+        ints = buf[:CTX_HEAD].view(np.int64)
+        ints[:] = kind, job, -1 if spec is None else self.spec_types.index(type(spec)), 0
+        if spec is not None:
+            spec.pack(buf[CTX_HEAD:])
         return buf
 
-    def unpack_context(self, buf: np.ndarray) -> tuple[int, int, Candidates | EvalSpec | None]:
-        ints = buf[:8].view(np.int64)
-        kind, job = int(ints[0]), int(ints[1])
+    def unpack_context(self, buf: np.ndarray) -> tuple[int, int, JobSpec | None]:
+        kind, job, spec_type, _ = buf[:CTX_HEAD].view(np.int64).tolist()
         if kind == STOP:
             return kind, job, None
-        P, d = self.n_params, self.obs_dim
-        seed, iteration, n_directions, episodes, seeding = (int(v) for v in ints[2:7])
-        theta = buf[CTX_HEAD:CTX_HEAD + P].copy()
-        normalizer = ObsNormalizer(buf[CTX_HEAD + P:CTX_HEAD + P + d].copy(),
-                                   buf[CTX_HEAD + P + d:CTX_HEAD + P + 2 * d].copy())
-        if kind == TRAIN:
-            return kind, job, Candidates(seed, iteration, theta, float(buf[8]), normalizer, n_directions, episodes,
-                                         float(buf[9]), ENV_SEEDINGS[seeding])
-        return kind, job, EvalSpec(theta, normalizer, seed, iteration, episodes)
+        return kind, job, self.spec_types[spec_type].unpack(buf[CTX_HEAD:], self.n_params, self.obs_dim)
 
     # -- results -----------------------------------------------------------------------------
     def result_size(self, rows: int) -> int:
@@ -187,12 +147,6 @@ class Codec:
         return report
 
 
-def describe_task(kind: int, start: int, stop: int) -> str:
-    """A task in words: ``candidates 4..7`` or ``evaluation episodes 0..4``."""
-    what = "candidates" if kind == TRAIN else "evaluation episodes"
-    return f"{what} {start}..{stop - 1}"
-
-
 def describe_exception(err: BaseException) -> str:
     """The exception and where it was raised, in a few lines."""
     frames = traceback.extract_tb(err.__traceback__)[-3:]
@@ -211,9 +165,9 @@ class Runner:
     def __init__(self, actor: Actor, codec: Codec, group: Any | None, beacon: Beacon | None = None):
         self.actor, self.codec, self.group, self.beacon = actor, codec, group, beacon
         self._task = np.zeros(4, dtype=np.int64)
-        self._contexts: dict[int, Candidates | EvalSpec] = {}
+        self._contexts: dict[int, JobSpec] = {}
 
-    def context(self, job: int, buf: np.ndarray | None = None) -> Candidates | EvalSpec:
+    def context(self, job: int, buf: np.ndarray | None = None) -> JobSpec:
         """The context of ``job`` (decoded from ``buf`` and cached, or from the cache)."""
         if buf is not None:
             _, job_in_buf, ctx = self.codec.unpack_context(buf)
@@ -221,7 +175,7 @@ class Runner:
             return ctx
         return self._contexts[job]
 
-    def set_context(self, job: int, ctx: Candidates | EvalSpec) -> None:
+    def set_context(self, job: int, ctx: JobSpec) -> None:
         self._contexts = {job: ctx}
 
     def has_context(self, job: int) -> bool:
@@ -242,8 +196,6 @@ class Runner:
         return partial, seconds
 
     def _share(self, kind: int, job: int, ctx, start: int, stop: int) -> None:
-        from exarl.workflows.comm import wait
-
         buf = self.codec.pack_context(kind, job, ctx)
         self._task[:] = kind, job, start, stop
         wait(self.group.Ibcast(self._task, root=0))
@@ -251,15 +203,11 @@ class Runner:
 
     def stop_members(self) -> None:
         if self.group is not None and self.group.Get_size() > 1:
-            from exarl.workflows.comm import wait
-
             self._task[:] = STOP, -1, 0, 0
             wait(self.group.Ibcast(self._task, root=0))
 
     def serve_members(self) -> None:
         """A non-leader group rank: run whatever the leader runs, until it stops."""
-        from exarl.workflows.comm import wait
-
         task, buf = np.zeros(4, dtype=np.int64), np.zeros(self.codec.ctx_size)
         while True:
             wait(self.group.Ibcast(task, root=0))
@@ -271,12 +219,9 @@ class Runner:
             execute(self.actor, kind, ctx, start, stop)
 
 
-def execute(actor: Actor, kind: int, ctx: Candidates | EvalSpec, start: int, stop: int) -> Partial:
-    """Run training candidates (or evaluation episodes) ``start..stop-1`` of a context."""
-    if kind == TRAIN:
-        return actor.run(ctx, np.arange(start, stop))
-    returns = actor.evaluate(ctx.theta, ctx.normalizer, ctx.seed, ctx.iteration, range(start, stop))
-    return Partial.of_returns(np.arange(start, stop), returns, actor.obs_dim, actor.last_env_s)
+def execute(actor: Actor, kind: int, spec: JobSpec, start: int, stop: int) -> Partial:
+    """Run candidates (training) or episodes (evaluation) ``start..stop-1`` of a job: the same call."""
+    return actor.run(spec, np.arange(start, stop))
 
 
 class TimingBook:
