@@ -189,9 +189,9 @@ def test_speed_effects_switch(name):
     out = {}
     for k in (1.0, 0.0):
         p = build_params(name, m.PARAMS, [{**rec, "speed_effects": k}], ["dev"])
-        x, efd, pm = m.init(p, v0, s0)
+        x, efd, pm, derived = m.init(p, v0, s0)
         efd = np.nan if efd is None else efd[0, 0]
-        c, x, pm = m.pack(p)[0], np.ascontiguousarray(x[:, 0, 0]), pm[0, 0]
+        c, x, pm = m.pack(p, derived)[0], np.ascontiguousarray(x[:, 0, 0]), pm[0, 0]
         e_still = m.source(c, x)[0]
         x[1] = w
         dx = np.zeros_like(x)

@@ -13,7 +13,7 @@ import pytest
 from conftest import DYR, GRIDPACK_DYR, GRIDPACK_RAW, RAW33, RLGC_DYR, RLGC_RAW
 from exarl.grid.case import BUILTIN_CASES, PQ, PV, SLACK, load_case, load_psse
 from exarl.grid.errors import CaseError
-from exarl.grid.psse import DYR_FIELDS
+from exarl.grid.models import REGISTRY
 
 
 @pytest.fixture
@@ -140,7 +140,7 @@ def test_duplicate_dyr_record_replaces_with_warning(write):
     raw = write("four.raw", RAW33)
     dyr = write("d.dyr", DYR + "1 'GENCLS' 1 7.0 1.0 /\n")
     with pytest.warns(UserWarning, match=r"d\.dyr:12: record 'GENCLS' at bus 1 id '1' replaces "
-                                         r"the machine record 'GENCLS'"):
+                                         r"the generator record 'GENCLS'"):
         c = load_psse(raw, dyr)
     assert [r.params for r in c.dyn("GENCLS")] == [{"H": 7.0, "D": 1.0}]
 
@@ -161,7 +161,7 @@ def test_builtin_cases(name):
     assert (c.bus_kind == SLACK).sum() == 1 and c.bus_numbers[c.bus_kind == SLACK][0] == 31
     assert (c.bus_kind == PV).sum() == 9
     for r in c.dynamics:
-        assert list(r.params) == list(DYR_FIELDS[r.model])
+        assert list(r.params) == list(REGISTRY[r.model].dyr_fields)
 
 
 def test_builtin_gridpack_case_content():

@@ -1,5 +1,5 @@
-"""Per-model tests: declarations (parametrised over the registries), equilibrium at
-initialisation, and hand-computed responses of single blocks. The equations are the
+"""Per-model tests: equilibrium at initialisation and hand-computed responses of single
+blocks (the declarations and the registry: ``test_registry.py``). The equations are the
 compiled per-device functions the simulator's kernel runs (:mod:`exarl.grid.kernel`);
 the helpers below apply them device by device."""
 
@@ -10,12 +10,11 @@ import pytest
 
 from exarl.grid.errors import CaseError
 import exarl.grid.models as models
-from exarl.grid.models import EXCITERS, FAMILIES, GENERATORS, GOVERNORS, acmtblu1, kind
+from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, REGISTRY, acmtblu1
 from exarl.grid.models.base import build_params, quadratic_saturation, saturation
 from exarl.grid.network import solve_unit_plus_diag
-from exarl.grid.psse import DYR_FIELDS
 
-ALL = [(fam, name, m) for fam, reg in FAMILIES.items() for name, m in reg.items()]
+ALL = [(s.kind, name, s.module) for name, s in REGISTRY.items()]
 
 # representative records (values from the 39-bus dyr files)
 RECORDS = {
@@ -44,9 +43,9 @@ def rows(x, i):
     return np.ascontiguousarray(x[:, i, 0])
 
 
-def generator(m, p, x, v, efd, pm):
-    """``(dx (ns, n), E (n,))``: derivatives and source of every device."""
-    c = m.pack(p)
+def generator(m, p, d, x, v, efd, pm):
+    """``(dx (ns, n), E (n,))``: derivatives and source of every device (derived values ``d``)."""
+    c = m.pack(p, d)
     dx, e = np.zeros(x.shape[:2]), np.zeros(x.shape[1], complex)
     for i in range(x.shape[1]):
         e[i], rot = m.source(c[i], rows(x, i))
@@ -55,25 +54,19 @@ def generator(m, p, x, v, efd, pm):
     return dx, e
 
 
-def control(m, p, x, u):
+def control(m, p, d, x, u):
     """``(dx (ns, n), output (n,))`` of exciters (``u`` = |V|, output Efd) or governors
-    (``u`` = speed deviation, output Pm)."""
-    c = m.pack(p)
+    (``u`` = speed deviation, output Pm); derived values ``d``."""
+    c = m.pack(p, d)
     dx, out = np.zeros(x.shape[:2]), np.zeros(x.shape[1])
     for i in range(x.shape[1]):
         m.derivatives(c[i], rows(x, i), float(u[i, 0]), dx[:, i])
-        out[i] = m.efd(c[i], rows(x, i)) if m.FAMILY == "exciter" else m.pm(c[i], rows(x, i), float(u[i, 0]))
+        out[i] = m.efd(c[i], rows(x, i)) if m.KIND == "exciter" else m.pm(c[i], rows(x, i), float(u[i, 0]))
     return dx, out
 
 
-@pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])
-def test_declarations(fam, name, m):
-    assert m.NAME == name and m.FAMILY == fam
-    assert len(set(m.STATES)) == len(m.STATES) > 0
-    names = [q.name for q in m.PARAMS]
-    assert len(set(names)) == len(names)
-    # the dyr fields of the data layer are all declared by the model
-    assert set(DYR_FIELDS[name]) <= set(names), set(DYR_FIELDS[name]) - set(names)
+@pytest.mark.parametrize("name", sorted(REGISTRY))
+def test_every_model_has_a_record(name):
     assert name in RECORDS
 
 
@@ -104,8 +97,8 @@ S0 = np.array([[0.8 + 0.3j], [0.5 - 0.1j]])
 def test_generator_equilibrium_and_power(name):
     m = GENERATORS[name]
     p = params(name, n=2)
-    x, efd, pm = m.init(p, V0, S0)
-    dx, e = generator(m, p, x, V0, efd, pm)
+    x, efd, pm, d = m.init(p, V0, S0)
+    dx, e = generator(m, p, d, x, V0, efd, pm)
     assert np.abs(dx).max() < 1e-12
     i = (e[:, None] - V0) * m.admittance(p)
     np.testing.assert_allclose(V0 * np.conj(i), S0, atol=1e-12)   # Norton source delivers S0
@@ -116,8 +109,8 @@ def test_generator_swing_step(name):
     """A mechanical power step dP at t = 0+: d omega/dt = dP / (2H) (Te unchanged)."""
     m = GENERATORS[name]
     p = params(name, n=2)
-    x, efd, pm = m.init(p, V0, S0)
-    dx, _ = generator(m, p, x, V0, efd, pm + 0.1)
+    x, efd, pm, d = m.init(p, V0, S0)
+    dx, _ = generator(m, p, d, x, V0, efd, pm + 0.1)
     np.testing.assert_allclose(dx[1], 0.1 / (2 * p["H"][:, 0]), rtol=1e-12)
     assert np.abs(dx[2:]).max() < 1e-12 if len(m.STATES) > 2 else True
 
@@ -126,8 +119,8 @@ def test_gensal_field_step():
     """Efd step of 0.1 pu: d E'q/dt = 0.1 / T'do."""
     m = GENERATORS["GENSAL"]
     p = params("GENSAL", n=2)
-    x, efd, pm = m.init(p, V0, S0)
-    dx, _ = generator(m, p, x, V0, efd + 0.1, pm)
+    x, efd, pm, d = m.init(p, V0, S0)
+    dx, _ = generator(m, p, d, x, V0, efd + 0.1, pm)
     np.testing.assert_allclose(dx[2], 0.1 / 7.0, rtol=1e-12)
 
 
@@ -139,12 +132,12 @@ def test_exciter_equilibrium_and_voltage_step(name):
     p = params(name, n=2)
     efd0 = np.array([[1.8], [2.2]])
     vt0 = np.array([[1.0], [1.02]])
-    x = m.init(p, efd0, vt0)
-    dx, efd = control(m, p, x, vt0)
+    x, d = m.init(p, efd0, vt0)
+    dx, efd = control(m, p, d, x, vt0)
     assert np.abs(dx).max() < 1e-12
     np.testing.assert_allclose(efd, efd0[:, 0])
     # terminal voltage drops by 0.01 pu: regulator rate KA * 0.01 / TA (TR = TB = 0)
-    dx, _ = control(m, p, x, vt0 - 0.01)
+    dx, _ = control(m, p, d, x, vt0 - 0.01)
     np.testing.assert_allclose(dx[2], (p["KA"] * 0.01 / p["TA"])[:, 0], rtol=1e-12)
     assert np.abs(dx[3]).max() < 1e-12
 
@@ -152,9 +145,9 @@ def test_exciter_equilibrium_and_voltage_step(name):
 def test_exdc1_regulator_limit_holds():
     m = EXCITERS["EXDC1"]
     p = params("EXDC1")
-    x = m.init(p, np.array([[1.8]]), np.array([[1.0]]))
+    x, d = m.init(p, np.array([[1.8]]), np.array([[1.0]]))
     x[2] = p["VRMAX"]
-    dx, _ = control(m, p, x, np.array([[0.5]]))    # wants to rise further: held
+    dx, _ = control(m, p, d, x, np.array([[0.5]]))    # wants to rise further: held
     assert dx[2, 0] == 0.0
 
 
@@ -163,8 +156,8 @@ def test_governor_equilibrium(name):
     m = GOVERNORS[name]
     p = params(name, n=2)
     pm0 = np.array([[0.7], [0.85]])
-    x = m.init(p, pm0)
-    dx, pm = control(m, p, x, np.zeros((2, 1)))
+    x, d = m.init(p, pm0)
+    dx, pm = control(m, p, d, x, np.zeros((2, 1)))
     assert np.abs(dx).max() < 1e-12
     np.testing.assert_allclose(pm, pm0[:, 0], rtol=1e-12)
 
@@ -173,15 +166,18 @@ def test_governor_speed_steps_by_hand():
     w = np.array([[0.001]])
     # WSIEG1: d gv/dt = -K w / T3
     m, p = GOVERNORS["WSIEG1"], params("WSIEG1")
-    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    x, d = m.init(p, np.array([[0.8]]))
+    dx, _ = control(m, p, d, x, w)
     assert dx[1, 0] == pytest.approx(-25.0 * 0.001 / 0.1)
     # TGOV1: d x1/dt = -(w / R) / T1
     m, p = GOVERNORS["TGOV1"], params("TGOV1")
-    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    x, d = m.init(p, np.array([[0.8]]))
+    dx, _ = control(m, p, d, x, w)
     assert dx[0, 0] == pytest.approx(-(0.001 / 0.05) / 0.49)
     # GAST: d x1/dt = -(w / R) / T1 (below the temperature limit)
     m, p = GOVERNORS["GAST"], params("GAST")
-    dx, _ = control(m, p, m.init(p, np.array([[0.8]])), w)
+    x, d = m.init(p, np.array([[0.8]]))
+    dx, _ = control(m, p, d, x, w)
     assert dx[0, 0] == pytest.approx(-(0.001 / 0.05) / 0.4)
 
 
@@ -197,8 +193,8 @@ def test_wsieg1_rejects_deadbands():
 def motor(v0=0.98):
     """Coefficients (n_c,), states (4,) and discrete variables of one motor at ``v0``."""
     p = params("ACMTBLU1")
-    x, d = acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), v0), 100.0, ["m"])
-    return acmtblu1.pack(p)[0], rows(x, 0), d[0].copy()
+    x, disc, derived = acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), v0), 100.0, ["m"])
+    return acmtblu1.pack(p, derived)[0], rows(x, 0), disc[0].copy()
 
 
 def motor_admittance(c, d, v, fm=1.0):
@@ -215,8 +211,9 @@ D = acmtblu1.DISC
 
 def test_motor_initial_consumption_and_base():
     p = params("ACMTBLU1")
-    acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), 0.98), 100.0, ["m"])
-    assert p["MVA"][0, 0] == pytest.approx(215.0)          # CompLF 0 -> 1: MVA = MW
+    derived = acmtblu1.init(p, np.full((1, 1), 2.15 + 0j), np.full((1, 1), 0.98), 100.0, ["m"]).derived
+    assert derived["MVA"][0, 0] == pytest.approx(215.0)    # CompLF 0 -> 1: MVA = MW
+    assert derived["load_factor"][0, 0] == 1.0 and p["CompLF"][0, 0] == 0.0
     c, x, d = motor()
     s = np.conj(motor_admittance(c, d, 0.98)) * 0.98 ** 2 * 100.0
     assert s.real == pytest.approx(215.0)
@@ -292,8 +289,8 @@ def test_solve_unit_plus_diag_matches_lapack():
 
 @pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])
 def test_dispatch_reaches_the_model(fam, name, m):
-    """The family dispatch functions call ``name``'s equations for its :func:`kind`."""
-    k = kind(fam, name)
+    """The kind's dispatch functions call ``name``'s equations for its number."""
+    k = REGISTRY[name].number
     rng = np.random.default_rng(3)
     c = rng.uniform(0.5, 2.0, len(m.COEFS))
     x = rng.uniform(0.5, 1.5, len(m.STATES))

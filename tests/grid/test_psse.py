@@ -9,7 +9,8 @@ import pytest
 from conftest import DYR, GRIDPACK_DYR, GRIDPACK_RAW, RAW33, RLGC_DYR, RLGC_DYR_NOMOTOR, \
     RLGC_RAW, RLGC_RAW_V30
 from exarl.grid.errors import CaseError
-from exarl.grid.psse import DYR_FIELDS, read_dyr, read_raw
+from exarl.grid.models import REGISTRY
+from exarl.grid.psse import read_dyr, read_raw
 
 # ------------------------------------------------------------------ raw: good input
 
@@ -123,7 +124,7 @@ def test_read_dyr_records(write):
     assert gencls.params == {"H": 5.0, "D": 0.0}
     assert gencls.source.endswith("four.dyr:3")
     assert genrou.source.endswith("four.dyr:4")
-    assert list(genrou.params) == list(DYR_FIELDS["GENROU"])
+    assert list(genrou.params) == list(REGISTRY["GENROU"].dyr_fields)
     assert genrou["Td10"] == 6.0 and genrou["Xd"] == 1.8 and genrou["S12"] == 0.40
     assert exdc1["KA"] == 40.0 and exdc1["TF1"] == 0.7 and exdc1["SE2"] == 0.33
     assert tgov1["R"] == 0.05 and tgov1["T3"] == 7.0

@@ -48,11 +48,13 @@ OMEGA_B = 2.0 * np.pi * 60.0
 _TWO_PI = 2.0 * np.pi
 
 
-#: One family's devices: ``kind`` (n,) model number (:func:`exarl.grid.models.kind`),
-#: ``dev`` (n,) owning generator (exciters, governors; else the device itself), ``off`` /
-#: ``ns`` (n,) first column and number of its states in ``x``, ``coef`` (n_op, n, n_c) rows
-#: per operating point (:func:`_at`: (n, n_c) of one).
-Family = namedtuple("Family", "kind dev off ns coef")
+#: One kind's devices (a family: the generators' machines, exciters, governors or dynamic
+#: loads): ``model`` (n,) each device's model number within the kind
+#: (:attr:`exarl.grid.models.ModelSpec.number`), ``dev`` (n,) owning generator (exciters,
+#: governors; else the device itself), ``off`` / ``ns`` (n,) first column and number of its
+#: states in ``x``, ``coef`` (n_op, n, n_c) rows per operating point (:func:`_at`: (n, n_c)
+#: of one).
+Family = namedtuple("Family", "model dev off ns coef")
 #: Port-reduced network, per topology ``t`` (an (operating point, fault) combination):
 #: ``zg`` (n_topo, n_port, n_gen) sources to ports, ``znn`` (n_topo, n_nl, n_nl) and ``zpn``
 #: (n_topo, n_port, n_nl) nonlinear-bus injections to nonlinear buses and ports; port of
@@ -88,7 +90,7 @@ _Work = namedtuple("_Work", "e rot efd pm omega xp f0 f1 xprev vp vn vlin ynl iv
 @jit
 def _family_at(f, o):
     """Family ``f`` at operating point ``o`` (its coefficient rows, a view)."""
-    return Family(f.kind, f.dev, f.off, f.ns, f.coef[o])
+    return Family(f.model, f.dev, f.off, f.ns, f.coef[o])
 
 
 @jit
@@ -104,7 +106,7 @@ def _at(m, o):
 
 def work(m: System, n_x: int) -> _Work:
     """Scratch arrays of one scenario (reused by every scenario of a call)."""
-    ng, nm, nn, npt, c = len(m.gen.kind), len(m.mot.kind), len(m.net.nlport), m.net.zg.shape[1], np.complex128
+    ng, nm, nn, npt, c = len(m.gen.model), len(m.mot.model), len(m.net.nlport), m.net.zg.shape[1], np.complex128
     return _Work(e=np.zeros(ng, c), rot=np.zeros(ng, c), efd=np.zeros(ng), pm=np.zeros(ng), omega=np.zeros(ng),
                  xp=np.zeros(n_x), f0=np.zeros(n_x), f1=np.zeros(n_x), xprev=np.zeros(n_x), vp=np.zeros(npt, c),
                  vn=np.zeros(nn, c), vlin=np.zeros(nn, c), ynl=np.zeros(nn, c), iv=np.zeros(nn, c),
@@ -117,19 +119,19 @@ def _motor_terms(m, vn, d, wk):
     """Each motor's |V| (``wk.vm``) and voltage terms (``wk.vt``) at nonlinear-bus voltages
     ``vn``, discrete state ``d`` (n_motor, n_d)."""
     mo = m.mot
-    for j in range(len(mo.kind)):
+    for j in range(len(mo.model)):
         v = magnitude(vn[m.net.m_nl[j]])
         wk.vm[j] = v
-        wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2] = load_voltage_terms(mo.kind[j], mo.coef[j], v, d[j])
+        wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2] = load_voltage_terms(mo.model[j], mo.coef[j], v, d[j])
 
 
 @jit
 def _motor_weights(m, d, online, w):
     """``w`` (n_motor, 2): each motor's admittance weights for discrete state ``d`` (n_motor, n_d)."""
     mo, ctrl = m.mot, m.net.motor_ctrl
-    for j in range(len(mo.kind)):
+    for j in range(len(mo.model)):
         fon = online[ctrl[j]] if ctrl[j] >= 0 else 1.0
-        w[j, 0], w[j, 1] = load_weights(mo.kind[j], mo.coef[j], d[j], fon)
+        w[j, 0], w[j, 1] = load_weights(mo.model[j], mo.coef[j], d[j], fon)
 
 
 @jit
@@ -137,9 +139,9 @@ def _nl_admittance(m, x, online, wk):
     """``wk.ynl`` (n_nl,): motor admittances (at ``wk.vm``) plus the shed correction."""
     mo, net = m.mot, m.net
     wk.ynl[:] = 0.0
-    for j in range(len(mo.kind)):
+    for j in range(len(mo.model)):
         vt = (wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2])
-        wk.ynl[net.m_nl[j]] += load_admittance(mo.kind[j], mo.coef[j], (wk.w[j, 0], wk.w[j, 1]), wk.vm[j],
+        wk.ynl[net.m_nl[j]] += load_admittance(mo.model[j], mo.coef[j], (wk.w[j, 0], wk.w[j, 1]), wk.vm[j],
                                                x[mo.off[j] + 1], vt)
     if _any_shed(online):
         for c in range(len(net.ctrl_nl)):
@@ -178,11 +180,11 @@ def _network(m, t, x, d, online, iters, from_lin, wk):
     load fractions ``online`` in topology ``t``. ``wk.vn`` holds the nonlinear-bus
     solution: in, the first guess (``V_lin`` if ``from_lin``); out, the solution."""
     net, g = m.net, m.gen
-    for i in range(len(g.kind)):
-        wk.e[i], wk.rot[i] = generator_source(g.kind[i], g.coef[i], x[g.off[i]:g.off[i] + g.ns[i]])
+    for i in range(len(g.model)):
+        wk.e[i], wk.rot[i] = generator_source(g.model[i], g.coef[i], x[g.off[i]:g.off[i] + g.ns[i]])
     wk.vp[:] = 0.0
     _matvec_add(net.zg[t], wk.e, wk.vp, 1.0)
-    n_mot, shed = len(m.mot.kind), _any_shed(online)
+    n_mot, shed = len(m.mot.model), _any_shed(online)
     if len(net.nlport) == 0:
         return
     for i in range(len(net.nlport)):
@@ -208,28 +210,28 @@ def _rhs(m, x, d, fbus, wk, dx):
     """Fill ``dx`` (n_x,) for state ``x`` at port voltages ``wk.vp`` and nonlinear-bus
     voltages ``wk.vn`` (the motors' terminals); ``fbus`` (n_motor,) bus frequencies."""
     gen, exc, gov, mo, gport = m.gen, m.exc, m.gov, m.mot, m.net.gport
-    for i in range(len(gen.kind)):
+    for i in range(len(gen.model)):
         wk.omega[i] = x[gen.off[i] + 1]
         wk.efd[i], wk.pm[i] = m.efd0[i], m.pm0[i]
-    for i in range(len(exc.kind)):
+    for i in range(len(exc.model)):
         a, g = exc.off[i], exc.dev[i]
-        wk.efd[g] = exciter_efd(exc.kind[i], exc.coef[i], x[a:a + exc.ns[i]])
-        exciter_derivatives(exc.kind[i], exc.coef[i], x[a:a + exc.ns[i]], magnitude(wk.vp[gport[g]]),
+        wk.efd[g] = exciter_efd(exc.model[i], exc.coef[i], x[a:a + exc.ns[i]])
+        exciter_derivatives(exc.model[i], exc.coef[i], x[a:a + exc.ns[i]], magnitude(wk.vp[gport[g]]),
                             dx[a:a + exc.ns[i]])
-    for i in range(len(gov.kind)):
+    for i in range(len(gov.model)):
         a, g = gov.off[i], gov.dev[i]
-        wk.pm[g] = governor_pm(gov.kind[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g])
-        governor_derivatives(gov.kind[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g], dx[a:a + gov.ns[i]])
-    for i in range(len(gen.kind)):
+        wk.pm[g] = governor_pm(gov.model[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g])
+        governor_derivatives(gov.model[i], gov.coef[i], x[a:a + gov.ns[i]], wk.omega[g], dx[a:a + gov.ns[i]])
+    for i in range(len(gen.model)):
         a = gen.off[i]
-        generator_derivatives(gen.kind[i], gen.coef[i], x[a:a + gen.ns[i]], wk.rot[i], wk.vp[gport[i]], wk.efd[i],
+        generator_derivatives(gen.model[i], gen.coef[i], x[a:a + gen.ns[i]], wk.rot[i], wk.vp[gport[i]], wk.efd[i],
                               wk.pm[i], dx[a:a + gen.ns[i]])
-    if len(mo.kind):
+    if len(mo.model):
         _motor_terms(m, wk.vn, d, wk)
         wk.vt_ok[0] = True
-        for j in range(len(mo.kind)):
+        for j in range(len(mo.model)):
             a = mo.off[j]
-            load_derivatives(mo.kind[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], wk.vm[j], fbus[j],
+            load_derivatives(mo.model[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], wk.vm[j], fbus[j],
                              dx[a:a + mo.ns[j]], (wk.vt[j, 0], wk.vt[j, 1], wk.vt[j, 2]))
 
 
@@ -237,7 +239,7 @@ def _rhs(m, x, d, fbus, wk, dx):
 def _motor_angles(m, vp, th_ref, dt, th, fb):
     """Motor bus angles ``th`` (rad) at port voltages ``vp`` and the bus frequencies ``fb``
     (pu) from the change over one step against ``th_ref``."""
-    for j in range(len(m.mot.kind)):
+    for j in range(len(m.mot.model)):
         v = vp[m.net.mport[j]]
         th[j] = np.arctan2(v.imag, v.real)
         dth = th[j] - th_ref[j]
@@ -269,7 +271,7 @@ def _step(m, b, s, k, wk):
     _network(m, t, x, d, online, m.nl_iters, False, wk)
     _motor_angles(m, wk.vp, b.theta0[s], dt, wk.th0, wk.fb)
     if changed:                          # a switching step: the angle jump is no frequency
-        for j in range(len(mo.kind)):
+        for j in range(len(mo.model)):
             wk.fb[j] = x[mo.off[j] + 1]
     _rhs(m, x, d, wk.fb, wk, wk.f0)
     for i in range(x.shape[0]):
@@ -281,9 +283,9 @@ def _step(m, b, s, k, wk):
     for i in range(x.shape[0]):
         wk.xprev[i] = x[i]
         x[i] = x[i] + (wk.f0[i] + wk.f1[i]) * (0.5 * dt)
-    for j in range(len(mo.kind)):
+    for j in range(len(mo.model)):
         a = mo.off[j]
-        load_update_discrete(mo.kind[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], magnitude(wk.vp[m.net.mport[j]]), dt)
+        load_update_discrete(mo.model[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], magnitude(wk.vp[m.net.mport[j]]), dt)
     if _failed(x, wk.vp):                # flag and freeze: the last good state stays
         b.diverged[s] = True
         b.diverged_at[s] = (k + 1) * dt
@@ -297,10 +299,10 @@ def _motor_power(m, x, d, v, online, w, out):
     """``out`` (n_motor,) complex: each motor's P + jQ (pu) at port voltages ``v``."""
     mo = m.mot
     _motor_weights(m, d, online, w)
-    for j in range(len(mo.kind)):
+    for j in range(len(mo.model)):
         vm = magnitude(v[m.net.mport[j]])
-        vt = load_voltage_terms(mo.kind[j], mo.coef[j], vm, d[j])
-        y = load_admittance(mo.kind[j], mo.coef[j], (w[j, 0], w[j, 1]), vm, x[mo.off[j] + 1], vt)
+        vt = load_voltage_terms(mo.model[j], mo.coef[j], vm, d[j])
+        y = load_admittance(mo.model[j], mo.coef[j], (w[j, 0], w[j, 1]), vm, x[mo.off[j] + 1], vt)
         out[j] = np.conj(y) * vm * vm
 
 
@@ -310,15 +312,15 @@ def _record(m, b, s, i, rec, wk):
     x, v, g = b.x[s], b.v[s], m.gen
     for r in range(len(rec.rport)):
         rec.v[s, i, r] = v[rec.rport[r]]
-    for j in range(len(g.kind)):
+    for j in range(len(g.model)):
         a = g.off[j]
         rec.omega[s, i, j] = 1.0 + x[a + 1]
         rec.delta[s, i, j] = x[a]
         vg = v[m.net.gport[j]]
-        cur = m.net.ygen[j] * (generator_source(g.kind[j], g.coef[j], x[a:a + g.ns[j]])[0] - vg)
+        cur = m.net.ygen[j] * (generator_source(g.model[j], g.coef[j], x[a:a + g.ns[j]])[0] - vg)
         rec.pe[s, i, j] = vg * np.conj(cur)
     _motor_power(m, x, b.d[s], v, b.online[s], wk.w, rec.motor[s, i])
-    for j in range(len(m.mot.kind)):
+    for j in range(len(m.mot.model)):
         rec.motor[s, i, j] *= m.base_mva
 
 
@@ -383,7 +385,7 @@ def _compile(digest: str):
             _network(ms, b.topo[s], x, b.d[s], online, iters, True, wk)
             _copy(wk.vp, b.v[s])
             _copy(wk.vn, b.vnl[s])
-            for j in range(len(m.mot.kind)):
+            for j in range(len(m.mot.model)):
                 v = wk.vp[m.net.mport[j]]
                 b.theta0[s, j] = np.arctan2(v.imag, v.real)
 

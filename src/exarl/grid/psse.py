@@ -5,10 +5,12 @@ parameters on the machine base) and remember where each came from (``"file:line"
 conversion to per-unit arrays is :mod:`exarl.grid.case`'s job.
 
 Formats follow the PSS/E 33 Program Operation Manual (POM), chapter "Power Flow Raw
-Data File Contents", and the PSS/E Model Library for the dynamic models. Parameter
-names in :data:`DYR_FIELDS` are those of ANDES's ``andes/io/psse-dyr.yaml`` where
-ANDES supports the model, otherwise those of the PSS/E / WECC documentation as
-GridPACK's parsers (``src/parser/parser_classes/*.hpp``) spell them.
+Data File Contents", and the PSS/E Model Library for the dynamic models. The dyr models
+read, their fields in record order and whether a record is a ``USRLOD`` user model come
+from the model registry (:data:`exarl.grid.models.REGISTRY`: each model's ``dyr``
+parameters). Parameter names are those of ANDES's ``andes/io/psse-dyr.yaml`` where ANDES
+supports the model, otherwise those of the PSS/E / WECC documentation as GridPACK's
+parsers (``src/parser/parser_classes/*.hpp``) spell them.
 
 Known differences from GridPACK, on purpose:
 
@@ -33,9 +35,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from exarl.grid.errors import CaseError
+from exarl.grid.models import REGISTRY
 
 __all__ = [
-    "DYR_FIELDS",
     "USRLOD_HEADER",
     "DynRecord",
     "RawBus",
@@ -50,66 +52,12 @@ __all__ = [
     "read_dyr",
 ]
 
-# ---------------------------------------------------------------------------------------
-# Dynamic model parameter tables
-# ---------------------------------------------------------------------------------------
-
-#: Model name -> ordered parameter names after ``(bus, 'MODEL', id)``. Time constants in
-#: s, impedances/inertias on the machine MVA base (generator MBASE), gains in pu.
-#: Integer-valued fields (``BUS2``/``ID2``, ``JBUS``/``M``, ``Switch``, ``IBLOCK``)
-#: are stored as floats like the rest.
-DYR_FIELDS: dict[str, tuple[str, ...]] = {
-    # --- synchronous machines ---
-    # classical machine: H inertia (MW s/MVA), D damping (pu)
-    "GENCLS": ("H", "D"),
-    # salient pole, quadratic saturation (PSS/E GENSAL; ANDES spelling)
-    "GENSAL": ("Td10", "Td20", "Tq20", "H", "D", "Xd", "Xq", "Xd1", "Xd2", "Xl",
-               "S10", "S12"),
-    # round rotor, quadratic saturation (PSS/E GENROU)
-    "GENROU": ("Td10", "Td20", "Tq10", "Tq20", "H", "D", "Xd", "Xq", "Xd1", "Xq1",
-               "Xd2", "Xl", "S10", "S12"),
-    # --- exciters ---
-    "IEEET1": ("TR", "KA", "TA", "VRMAX", "VRMIN", "KE", "TE", "KF", "TF", "Switch",
-               "E1", "SE1", "E2", "SE2"),
-    # IEEE 1968 type 1 DC exciter (PSS/E EXDC1; GridPACK exdc1.hpp order)
-    "EXDC1": ("TR", "KA", "TA", "TB", "TC", "VRMAX", "VRMIN", "KE", "TE", "KF", "TF1",
-              "Switch", "E1", "SE1", "E2", "SE2"),
-    # --- turbine-governors ---
-    "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt"),
-    "GAST": ("R", "T1", "T2", "T3", "AT", "KT", "VMAX", "VMIN", "Dt"),
-    "IEESGO": ("T1", "T2", "T3", "T4", "T5", "T6", "K1", "K2", "K3", "PMAX", "PMIN"),
-    # BUS2/ID2: second (low-pressure) machine, 0 = none (PSS/E ICONs JBUS, M)
-    "IEEEG1": ("BUS2", "ID2", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4",
-               "K1", "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
-    # IEEEG1 with dead bands and gate nonlinearity (PSS/E WSIEG1; GridPACK wsieg1.hpp)
-    "WSIEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4",
-               "K1", "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8",
-               "DB1", "ERR", "DB2", "GV1", "PGV1", "GV2", "PGV2", "GV3", "PGV3",
-               "GV4", "PGV4", "GV5", "PGV5", "IBLOCK"),
-    # --- loads ---
-    # WECC single-phase A/C motor (CMLD motor D), PSS/E user model via 'USRLOD'.
-    # The 35 CONs, in the order of the WECC/PSS/E ACMTBLU1 documentation (and of
-    # GridPACK acmtblu1.hpp, which however takes Nq1/Nq2 from Kq1/Kq2 -- we do not).
-    "ACMTBLU1": ("Tstall", "Trestart", "Tv", "Tf", "CompLF", "CompPF", "Vstall",
-                 "Rstall", "Xstall", "LFadj", "Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2",
-                 "Kq2", "Nq2", "Vbrk", "Frst", "Vrst", "CmpKpf", "CmpKqf", "Vc1off",
-                 "Vc2off", "Vc1on", "Vc2on", "Tth", "Th1t", "Th2t", "Fuvr", "UVtr1",
-                 "Ttr1", "UVtr2", "Ttr2"),
-}
-
-#: Models written as ``IBUS 'USRLOD' LID 'NAME' <7 integers> CONs... /``.
+#: Models written as ``IBUS 'USRLOD' LID 'NAME' <7 integers> CONs... /`` (``ModelSpec.usrlod``).
 #: The 7 integers (12 1 0 35 9 29 16 for ACMTBLU1) are PSS/E bookkeeping (model type,
 #: ICON/CON/STATE/VAR counts); we check the ICON count is 0 and the CON count matches.
+#: Integer-valued fields (``BUS2``/``ID2``, ``JBUS``/``M``, ``Switch``, ``IBLOCK``) are
+#: stored as floats like the rest.
 USRLOD_HEADER = 7
-_USRLOD_MODELS = {"ACMTBLU1"}
-# which component a dynamic model attaches to
-MODEL_KIND: dict[str, str] = {
-    "GENCLS": "machine", "GENSAL": "machine", "GENROU": "machine",
-    "IEEET1": "exciter", "EXDC1": "exciter",
-    "TGOV1": "governor", "GAST": "governor", "IEESGO": "governor", "IEEEG1": "governor",
-    "WSIEG1": "governor",
-    "ACMTBLU1": "load",
-}
 
 
 @dataclass(frozen=True)
@@ -125,7 +73,8 @@ class DynRecord:
     id : str
         Machine or load identifier, quotes and blanks stripped (``'1 '`` -> ``"1"``).
     params : dict[str, float]
-        Parameters by the names of :data:`DYR_FIELDS`, in the file's units.
+        Parameters by the model's dyr field names (``REGISTRY[model].dyr_fields``), in record
+        order and the file's units.
     source : str
         ``"file:line"`` of the record's first line.
     """
@@ -246,14 +195,14 @@ def read_dyr(path: str | os.PathLike, unsupported: str = "error") -> list[DynRec
     Records may span lines and end with ``/`` (text after it is a comment); commas
     or blanks separate values; lines starting with ``//``, ``@!`` or ``#`` are
     comments; a UTF-8 byte-order mark is ignored. ``USRLOD`` records are read for the
-    user models in :data:`DYR_FIELDS` (ACMTBLU1).
+    registered user models (ACMTBLU1).
 
     Parameters
     ----------
     path : path-like
         The ``.dyr`` file.
     unsupported : {"error", "warn", "skip"}
-        What to do with a record of a model not in :data:`DYR_FIELDS`.
+        What to do with a record of a model not in :data:`exarl.grid.models.REGISTRY`.
 
     Returns
     -------
@@ -325,30 +274,42 @@ def _make_dyn_record(tokens: list[tuple[str, int]], fname: str,
     ident = _unquote(tokens[2][0])
     values = tokens[3:]
     if model == "USRLOD":
-        if len(values) < 1 + USRLOD_HEADER:
-            raise fail("USRLOD record needs a model name and 7 integer header words")
-        model = _unquote(values[0][0]).upper()
-        header = values[1:1 + USRLOD_HEADER]
-        values = values[1 + USRLOD_HEADER:]
-        if model in _USRLOD_MODELS:
-            try:
-                hdr = [_to_int(t) for t, _ in header]
-            except ValueError:
-                raise fail("USRLOD header words (IC IT NI NC NS NV ...) must be integers") from None
-            if hdr[2] != 0:
-                raise fail(f"USRLOD with {hdr[2]} ICONs is not supported (expected 0)")
-            if hdr[3] != len(DYR_FIELDS[model]):
-                raise fail(f"USRLOD declares {hdr[3]} CONs; {model} has "
-                           f"{len(DYR_FIELDS[model])}")
-    if model not in DYR_FIELDS:
+        model, values = _usrlod_values(values, fail)
+    if model not in REGISTRY:
         msg = (f"unsupported dynamic model '{model}' (supported: "
-               f"{', '.join(sorted(DYR_FIELDS))})")
+               f"{', '.join(sorted(REGISTRY))})")
         if unsupported == "error":
             raise fail(msg)
         if unsupported == "warn":
             warnings.warn(f"{source}: record {label}: {msg}; skipped", stacklevel=3)
         return None
-    names = DYR_FIELDS[model]
+    params = _dyr_params(REGISTRY[model].dyr_fields, values, fail, line0)
+    return DynRecord(model=model, bus=bus, id=ident, params=params, source=source)
+
+
+def _usrlod_values(values: list[tuple[str, int]], fail) -> tuple[str, list[tuple[str, int]]]:
+    """The user model's name and its CONs from the tokens after a ``USRLOD`` record's
+    identifier (the header words checked for a registered user model)."""
+    if len(values) < 1 + USRLOD_HEADER:
+        raise fail("USRLOD record needs a model name and 7 integer header words")
+    model = _unquote(values[0][0]).upper()
+    header = values[1:1 + USRLOD_HEADER]
+    spec = REGISTRY.get(model)
+    if spec is not None and spec.usrlod:
+        try:
+            hdr = [_to_int(t) for t, _ in header]
+        except ValueError:
+            raise fail("USRLOD header words (IC IT NI NC NS NV ...) must be integers") from None
+        if hdr[2] != 0:
+            raise fail(f"USRLOD with {hdr[2]} ICONs is not supported (expected 0)")
+        if hdr[3] != len(spec.dyr_fields):
+            raise fail(f"USRLOD declares {hdr[3]} CONs; {model} has "
+                       f"{len(spec.dyr_fields)}")
+    return model, values[1 + USRLOD_HEADER:]
+
+
+def _dyr_params(names: tuple[str, ...], values: list[tuple[str, int]], fail, line0: int) -> dict[str, float]:
+    """The record's parameters by name: exactly one number per field of ``names``."""
     if len(values) > len(names):
         extra_line = values[len(names)][1]
         hint = ""
@@ -366,7 +327,7 @@ def _make_dyn_record(tokens: list[tuple[str, int]], fname: str,
             params[pname] = _to_float(tok)
         except ValueError:
             raise fail(f"parameter {pname} = {tok!r} is not a number", line) from None
-    return DynRecord(model=model, bus=bus, id=ident, params=params, source=source)
+    return params
 
 
 # ---------------------------------------------------------------------------------------

@@ -49,6 +49,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from exarl.grid.errors import ScenarioError
+
 __all__ = ["Scenario", "OperatingPoint", "sample_scenarios", "operating_point", "rlgc_base_case",
            "TRAINING_BUSES", "TRAINING_DURATIONS", "FOUR_LOAD_BUSES", "RLGC_BASE_CASES"]
 
@@ -85,12 +87,13 @@ _KINDS = {"4load": "4load", "4load_perc": "4load", "allload": "allload", "allloa
 
 
 def _check_factor(name: str, value) -> float:
-    """``value`` as a float; :class:`ValueError` naming ``name`` unless a finite number > 0."""
+    """``value`` as a float; :class:`~exarl.grid.errors.ScenarioError` naming ``name`` unless a
+    finite number > 0."""
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise ValueError(f"Scenario.{name} must be a finite number > 0, got {value!r}")
+        raise ScenarioError(f"Scenario.{name} must be a finite number > 0, got {value!r}")
     v = float(value)
     if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"Scenario.{name} must be a finite number > 0, got {value!r}")
+        raise ScenarioError(f"Scenario.{name} must be a finite number > 0, got {value!r}")
     return v
 
 
@@ -100,19 +103,19 @@ def _check_offsets(value) -> tuple[tuple[int, float, float], ...] | None:
         return None
     msg = f"Scenario.load_offsets must be a sequence of (bus, MW, Mvar) or None, got {value!r}"
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-        raise ValueError(msg)
+        raise ScenarioError(msg)
     out = {}
     for item in value:
         if isinstance(item, (str, bytes)) or not isinstance(item, Sequence) or len(item) != 3:
-            raise ValueError(msg)
+            raise ScenarioError(msg)
         b, p, q = item
         if isinstance(b, (bool, np.bool_)) or not isinstance(b, (int, np.integer)):
-            raise ValueError(f"Scenario.load_offsets: bus must be an integer bus number, got {b!r}")
+            raise ScenarioError(f"Scenario.load_offsets: bus must be an integer bus number, got {b!r}")
         for name, x in (("MW", p), ("Mvar", q)):
             if isinstance(x, bool) or not isinstance(x, Real) or not math.isfinite(float(x)):
-                raise ValueError(f"Scenario.load_offsets: {name} of bus {b} must be a finite number, got {x!r}")
+                raise ScenarioError(f"Scenario.load_offsets: {name} of bus {b} must be a finite number, got {x!r}")
         if int(b) in out:
-            raise ValueError(f"Scenario.load_offsets: bus {b} appears twice")
+            raise ScenarioError(f"Scenario.load_offsets: bus {b} appears twice")
         out[int(b)] = (int(b), float(p), float(q))
     return tuple(out[b] for b in sorted(out)) or None
 
@@ -122,14 +125,14 @@ def _check_buses(value) -> tuple[int, ...] | None:
     if value is None:
         return None
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray, set, frozenset)):
-        raise ValueError(f"Scenario.scaled_buses must be a sequence of bus numbers or None, got {value!r}")
+        raise ScenarioError(f"Scenario.scaled_buses must be a sequence of bus numbers or None, got {value!r}")
     out = []
     for b in value:
         if isinstance(b, (bool, np.bool_)) or not isinstance(b, (int, np.integer)):
-            raise ValueError(f"Scenario.scaled_buses must hold integer bus numbers, got {b!r} in {value!r}")
+            raise ScenarioError(f"Scenario.scaled_buses must hold integer bus numbers, got {b!r} in {value!r}")
         out.append(int(b))
     if not out:
-        raise ValueError("Scenario.scaled_buses must name at least one bus (None: every load)")
+        raise ScenarioError("Scenario.scaled_buses must name at least one bus (None: every load)")
     return tuple(sorted(set(out)))
 
 
@@ -169,7 +172,7 @@ class OperatingPoint:
 class Scenario:
     """One episode: the operating point and a bolted three-phase fault at a bus,
     self-cleared. Frozen and hashable; the operating-point fields are checked on
-    construction (:class:`ValueError` naming the field)."""
+    construction (:class:`~exarl.grid.errors.ScenarioError`, a ``ValueError``, naming the field)."""
 
     fault_bus: int | None = None
     """Bus number of the fault; ``None`` (or a zero duration) means no fault."""
@@ -243,7 +246,7 @@ def operating_point(kind: str, scale: float, buses: Sequence[int] = FOUR_LOAD_BU
     """
     k = _KINDS.get(str(kind).lower())
     if k is None:
-        raise ValueError(f"operating point kind must be one of 4load, allload, acperc, got {kind!r}")
+        raise ScenarioError(f"operating point kind must be one of 4load, allload, acperc, got {kind!r}")
     s = _check_factor("load_scale" if k != "acperc" else "motor_share_scale", scale)
     if k == "4load":
         return dict(load_scale=s, scaled_buses=_check_buses(buses), motor_share_scale=1.0, gen_scale=1.0)
@@ -262,7 +265,7 @@ def rlgc_base_case(name: str) -> dict:
     ((508, 0.0, -62.0),)
     """
     if name not in RLGC_BASE_CASES:
-        raise ValueError(f"not an RLGC base case: {name!r} (one of {', '.join(RLGC_BASE_CASES)})")
+        raise ScenarioError(f"not an RLGC base case: {name!r} (one of {', '.join(RLGC_BASE_CASES)})")
     return {**operating_point(*RLGC_BASE_CASES[name]), "load_offsets": _RLGC_OFFSETS.get(name)}
 
 
@@ -282,6 +285,6 @@ def sample_scenarios(rng: np.random.Generator, n: int, buses: Sequence[int] = TR
         return [Scenario(int(bi), fault_start, float(di)) for bi, di in zip(b, d)]
     ops = list(operating_points)
     if not ops:
-        raise ValueError("operating_points must hold at least one operating point")
+        raise ScenarioError("operating_points must hold at least one operating point")
     k = rng.integers(0, len(ops), size=n)
     return [Scenario(int(bi), fault_start, float(di), **ops[ki]) for bi, di, ki in zip(b, d, k)]

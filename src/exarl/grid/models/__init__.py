@@ -1,124 +1,181 @@
-"""Dynamic models, one module per model, listed in one registry per family.
+"""Dynamic models: one module per model, and :data:`REGISTRY`, the one place that lists them.
 
-The simulator and the tests both read these dicts; adding a model means adding its
-module here and a branch to its family's dispatch functions below (the branch number is
-the model's position in the registry, :func:`kind`). Every module declares ``NAME``,
-``FAMILY``, ``STATES``, ``PARAMS`` and ``COEFS`` and has ``init`` and ``pack`` (see
-:mod:`exarl.grid.models.base`) and the family's equations, for one device in one scenario:
+Each module declares its PSS/E record name, its kind, its parameter table (whose ``dyr``
+entries are the record's fields in PSS/E order), its states and its equations
+(:mod:`exarl.grid.models.base` says what a module holds). Everything else reads the
+registry: the PSS/E reader (:mod:`exarl.grid.psse`) the field names and the ``USRLOD``
+flag, the case loaders the kind a record attaches to, the simulator the module, and the
+kernel (:mod:`exarl.grid.kernel`) the dispatch functions below, generated from it.
 
-* generator: ``source(c, x) -> (E'', exp(j delta))``,
-  ``derivatives(c, x, rot, v, efd, pm, dx) -> Te``;
-* exciter: ``efd(c, x)``, ``derivatives(c, x, vt, dx)``;
-* governor: ``pm(c, x, omega)``, ``derivatives(c, x, omega, dx)``;
-* load (dynamic): ``voltage_terms(c, v, d)``, ``weights(c, d, fonline)``,
-  ``admittance(c, w, v, fm, vt)``, ``derivatives(c, x, d, v, fbus, dx, vt)``,
-  ``update_discrete(c, x, d, v, dt)``.
+Adding a model is one new module and its test: write ``models/<name>.py`` (see an existing
+one of its kind, e.g. :mod:`~exarl.grid.models.tgov1`) and add it to :data:`MODULES`;
+``tests/grid/test_registry.py`` then checks its declarations, reads a dyr record of it back
+and runs it in the simulator, and ``tests/grid/test_models.py`` holds its known answers.
 
-The dispatch functions take the model's ``kind`` and pass the rest on.
+The dispatch functions take a model's number within its kind (:attr:`ModelSpec.number`, its
+position among the kind's models in :data:`MODULES`) and call that model's equation, for
+one device in one scenario:
+
+* generator: ``generator_source(k, c, x) -> (E'', exp(j delta))``,
+  ``generator_derivatives(k, c, x, rot, v, efd, pm, dx) -> Te``;
+* exciter: ``exciter_efd(k, c, x)``, ``exciter_derivatives(k, c, x, vt, dx)``;
+* governor: ``governor_pm(k, c, x, omega)``, ``governor_derivatives(k, c, x, omega, dx)``;
+* load (dynamic): ``load_voltage_terms(k, c, v, d)``, ``load_weights(k, c, d, fonline)``,
+  ``load_admittance(k, c, w, v, fm, vt)``, ``load_derivatives(k, c, x, d, v, fbus, dx, vt)``,
+  ``load_update_discrete(k, c, x, d, v, dt)``.
+
+>>> spec = REGISTRY["TGOV1"]
+>>> spec.kind, spec.number, spec.dyr_fields
+('governor', 2, ('R', 'T1', 'VMAX', 'VMIN', 'T2', 'T3', 'Dt'))
+>>> sorted(of_kind("exciter"))
+['EXDC1', 'IEEET1']
 """
 
 from __future__ import annotations
 
-from types import ModuleType
+from dataclasses import dataclass
+from types import MappingProxyType, ModuleType
+from typing import Mapping
 
 from exarl.grid.models import acmtblu1, exdc1, gast, gencls, genrou, gensal, ieeeg1, ieeet1, ieesgo, tgov1, wsieg1
+from exarl.grid.models.base import KINDS, Param
 from exarl.grid.models.base import jit_inline as jit
 
-GENERATORS: dict[str, ModuleType] = {m.NAME: m for m in (gencls, gensal, genrou)}
-EXCITERS: dict[str, ModuleType] = {m.NAME: m for m in (exdc1, ieeet1)}
-GOVERNORS: dict[str, ModuleType] = {m.NAME: m for m in (wsieg1, ieeeg1, tgov1, gast, ieesgo)}
-LOADS: dict[str, ModuleType] = {m.NAME: m for m in (acmtblu1,)}
+__all__ = ["KINDS", "MODULES", "ModelSpec", "REGISTRY", "of_kind", "GENERATORS", "EXCITERS", "GOVERNORS", "LOADS",
+           "generator_source", "generator_derivatives", "exciter_efd", "exciter_derivatives", "governor_pm",
+           "governor_derivatives", "load_voltage_terms", "load_weights", "load_admittance", "load_derivatives",
+           "load_update_discrete"]
 
-FAMILIES: dict[str, dict[str, ModuleType]] = {
-    "generator": GENERATORS,
-    "exciter": EXCITERS,
-    "governor": GOVERNORS,
-    "load": LOADS,
+#: Every model, each kind's in dispatch order (a model's number is its position among its kind's).
+MODULES: tuple[ModuleType, ...] = (gencls, gensal, genrou, exdc1, ieeet1, wsieg1, ieeeg1, tgov1, gast, ieesgo,
+                                   acmtblu1)
+
+#: The equations each kind's models define, with their arguments (after the model number).
+EQUATIONS: dict[str, dict[str, str]] = {
+    "generator": {"source": "c, x", "derivatives": "c, x, rot, v, efd, pm, dx"},
+    "exciter": {"efd": "c, x", "derivatives": "c, x, vt, dx"},
+    "governor": {"pm": "c, x, omega", "derivatives": "c, x, omega, dx"},
+    "load": {"voltage_terms": "c, v, d", "weights": "c, d, fonline", "admittance": "c, w, v, fm, vt",
+             "derivatives": "c, x, d, v, fbus, dx, vt", "update_discrete": "c, x, d, v, dt"},
+}
+#: The set-up functions each kind's models define (numpy, over the devices).
+SETUP: dict[str, tuple[str, ...]] = {
+    "generator": ("init", "pack", "admittance"),
+    "exciter": ("init", "pack"),
+    "governor": ("init", "pack"),
+    "load": ("init", "pack"),
 }
 
-__all__ = ["GENERATORS", "EXCITERS", "GOVERNORS", "LOADS", "FAMILIES", "kind", "generator_source",
-           "generator_derivatives", "exciter_efd", "exciter_derivatives", "governor_pm", "governor_derivatives",
-           "load_voltage_terms", "load_weights", "load_admittance", "load_derivatives", "load_update_discrete"]
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """One registered model, as its module declares it."""
+
+    name: str
+    """PSS/E model name (``NAME``), e.g. ``"GENROU"``."""
+    kind: str
+    """What it attaches to (``KIND``): one of :data:`KINDS`."""
+    number: int
+    """Its number within its kind, what the dispatch functions take."""
+    module: ModuleType
+    """The module: parameter table, ``init``/``pack`` and the equations."""
+    dyr_fields: tuple[str, ...]
+    """The parameters of a dyr record after ``(bus, 'NAME', id)``, in PSS/E order."""
+    params: tuple[Param, ...]
+    """The parameter table (``PARAMS``): the dyr fields and the values from elsewhere."""
+    states: tuple[str, ...]
+    """Names of its continuous states (``STATES``), in block order."""
+    usrlod: bool
+    """Written in a dyr file as a PSS/E ``USRLOD`` user model (``USRLOD``)."""
+
+    @classmethod
+    def of(cls, module: ModuleType, number: int) -> ModelSpec:
+        """The spec of ``module``; :class:`TypeError` naming what it lacks."""
+        kind = getattr(module, "KIND", None)
+        if kind not in KINDS:
+            raise TypeError(f"model module {module.__name__}: KIND must be one of {KINDS}, got {kind!r}")
+        needed = ("NAME", "STATES", "PARAMS", "COEFS", *SETUP[kind], *EQUATIONS[kind])
+        missing = [a for a in needed if not hasattr(module, a)]
+        if missing:
+            raise TypeError(f"model module {module.__name__} ({kind}) lacks {', '.join(missing)}")
+        params = tuple(module.PARAMS)
+        return cls(name=module.NAME, kind=kind, number=number, module=module,
+                   dyr_fields=tuple(q.name for q in params if q.source == "dyr"), params=params,
+                   states=tuple(module.STATES), usrlod=bool(getattr(module, "USRLOD", False)))
 
 
-def kind(family: str, name: str) -> int:
-    """The dispatch number of model ``name`` in ``family`` (its position in the registry)."""
-    return list(FAMILIES[family]).index(name)
+def _registry(modules) -> Mapping[str, ModelSpec]:
+    count = dict.fromkeys(KINDS, 0)
+    specs = {}
+    for m in modules:
+        kind = getattr(m, "KIND", None)
+        spec = ModelSpec.of(m, count.get(kind, 0))
+        if spec.name in specs:
+            raise TypeError(f"model {spec.name} is registered twice ({specs[spec.name].module.__name__}, "
+                            f"{m.__name__})")
+        specs[spec.name] = spec
+        count[kind] += 1
+    return MappingProxyType(specs)
 
 
-@jit
-def generator_source(k, c, x):
-    if k == 0:
-        return gencls.source(c, x)
-    if k == 1:
-        return gensal.source(c, x)
-    return genrou.source(c, x)
+#: Model name -> :class:`ModelSpec`, for every model of :data:`MODULES`.
+REGISTRY: Mapping[str, ModelSpec] = _registry(MODULES)
 
 
-@jit
-def generator_derivatives(k, c, x, rot, v, efd, pm, dx):
-    if k == 0:
-        return gencls.derivatives(c, x, rot, v, efd, pm, dx)
-    if k == 1:
-        return gensal.derivatives(c, x, rot, v, efd, pm, dx)
-    return genrou.derivatives(c, x, rot, v, efd, pm, dx)
+def of_kind(kind: str) -> dict[str, ModelSpec]:
+    """The models of one kind, name -> spec, in dispatch order."""
+    if kind not in KINDS:
+        raise KeyError(f"no model kind {kind!r}; kinds are {', '.join(KINDS)}")
+    return {name: s for name, s in REGISTRY.items() if s.kind == kind}
 
 
-@jit
-def exciter_efd(k, c, x):
-    return exdc1.efd(c, x)            # IEEET1 (k = 1) is EXDC1 without the lead-lag
+#: Name -> module of each kind's models (views of :data:`REGISTRY`).
+GENERATORS: dict[str, ModuleType] = {n: s.module for n, s in of_kind("generator").items()}
+EXCITERS: dict[str, ModuleType] = {n: s.module for n, s in of_kind("exciter").items()}
+GOVERNORS: dict[str, ModuleType] = {n: s.module for n, s in of_kind("governor").items()}
+LOADS: dict[str, ModuleType] = {n: s.module for n, s in of_kind("load").items()}
 
 
-@jit
-def exciter_derivatives(k, c, x, vt, dx):
-    exdc1.derivatives(c, x, vt, dx)
+def _dispatch(kind: str, equation: str):
+    """``<kind>_<equation>(k, ...)``: the equation of the kind's model number ``k``, an
+    if-chain over the kind's models compiled inline into the kernel (:func:`jit_inline`),
+    so the kernel calls a model's equation directly. Models that share the function (IEEET1
+    and EXDC1) share a branch; the last branch takes every remaining number.
+
+    Generated as source text because numba compiles calls to functions known at compile
+    time only: a tuple of functions indexed at run time does not compile to direct calls.
+    """
+    args = EQUATIONS[kind][equation]
+    branches: dict[int, list[int]] = {}              # id(function) -> model numbers
+    functions = {}
+    for spec in of_kind(kind).values():
+        fn = getattr(spec.module, equation)
+        branches.setdefault(id(fn), []).append(spec.number)
+        functions[id(fn)] = fn
+    name = f"{kind}_{equation}"
+    lines = [f"def {name}(k, {args}):"]
+    for i, (key, numbers) in enumerate(branches.items()):
+        call = f"return f{i}({args})"
+        if i == len(branches) - 1:
+            lines.append(f"    {call}")
+        else:
+            lines += [f"    if {' or '.join(f'k == {n}' for n in numbers)}:", f"        {call}"]
+    namespace = {f"f{i}": functions[key] for i, key in enumerate(branches)}
+    exec(compile("\n".join(lines), f"<exarl.grid.models dispatch {name}>", "exec"), namespace)
+    fn = namespace[name]
+    fn.__doc__ = f"{kind} model number ``k``'s ``{equation}({args})``."
+    fn.__module__ = __name__
+    return jit(fn)
 
 
-@jit
-def governor_pm(k, c, x, omega):
-    if k <= 1:                        # WSIEG1, IEEEG1
-        return wsieg1.pm(c, x, omega)
-    if k == 2:
-        return tgov1.pm(c, x, omega)
-    if k == 3:
-        return gast.pm(c, x, omega)
-    return ieesgo.pm(c, x, omega)
-
-
-@jit
-def governor_derivatives(k, c, x, omega, dx):
-    if k <= 1:
-        wsieg1.derivatives(c, x, omega, dx)
-    elif k == 2:
-        tgov1.derivatives(c, x, omega, dx)
-    elif k == 3:
-        gast.derivatives(c, x, omega, dx)
-    else:
-        ieesgo.derivatives(c, x, omega, dx)
-
-
-# loads: ACMTBLU1 is the only dynamic load model (k = 0)
-
-@jit
-def load_voltage_terms(k, c, v, d):
-    return acmtblu1.voltage_terms(c, v, d)
-
-
-@jit
-def load_weights(k, c, d, fonline):
-    return acmtblu1.weights(c, d, fonline)
-
-
-@jit
-def load_admittance(k, c, w, v, fm, vt):
-    return acmtblu1.admittance(c, w, v, fm, vt)
-
-
-@jit
-def load_derivatives(k, c, x, d, v, fbus, dx, vt):
-    acmtblu1.derivatives(c, x, d, v, fbus, dx, vt)
-
-
-@jit
-def load_update_discrete(k, c, x, d, v, dt):
-    acmtblu1.update_discrete(c, x, d, v, dt)
+generator_source = _dispatch("generator", "source")
+generator_derivatives = _dispatch("generator", "derivatives")
+exciter_efd = _dispatch("exciter", "efd")
+exciter_derivatives = _dispatch("exciter", "derivatives")
+governor_pm = _dispatch("governor", "pm")
+governor_derivatives = _dispatch("governor", "derivatives")
+load_voltage_terms = _dispatch("load", "voltage_terms")
+load_weights = _dispatch("load", "weights")
+load_admittance = _dispatch("load", "admittance")
+load_derivatives = _dispatch("load", "derivatives")
+load_update_discrete = _dispatch("load", "update_discrete")

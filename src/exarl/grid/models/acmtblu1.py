@@ -42,11 +42,13 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import LoadInit, Param, Values, clip, coefficients, jit
 from exarl.grid.models.base import pack as _pack
 
 NAME = "ACMTBLU1"
-FAMILY = "load"
+KIND = "load"
+#: written in a dyr file as a PSS/E user model: ``IBUS 'USRLOD' LID 'ACMTBLU1' <7 integers> CONs /``
+USRLOD = True
 STATES = ("vm", "fm", "thA", "thB")
 #: discrete (event-driven) per-device, per-scenario variables, all float arrays (n, B)
 DISCRETE = ("runA", "runB", "tstA", "tstB", "trst", "fthA", "fthB", "kcon", "kmin", "kuv", "tuv1", "tuv2")
@@ -121,8 +123,8 @@ def running_curve(v, vbrk, kp1, np1, kq1, nq1, kp2, np2, kq2, nq2):
     return dp, dq
 
 
-def init(p, s0, v0, base_mva, where):
-    """Set the derived parameters from the motor's initial consumption.
+def init(p, s0, v0, base_mva, where) -> LoadInit:
+    """States, discrete variables and derived values from the motor's initial consumption.
 
     Parameters
     ----------
@@ -131,46 +133,57 @@ def init(p, s0, v0, base_mva, where):
     v0 : float (n, 1), initial voltage magnitude (pu).
     base_mva : float, system base (MVA).
 
-    Returns ``(x (4, n, 1), d (n, len(DISCRETE)))`` with ``d`` the discrete variables.
+    Returns
+    -------
+    LoadInit
+        ``x`` (4, n, 1); ``disc`` (n, len(DISCRETE)) the discrete variables; ``derived``: the
+        load factor in effect ``load_factor`` (CompLF, 0 meaning 1), the stall and break-down
+        voltages ``Vstall_a``, ``Vbrk_a`` after LFadj, the motor base ``MVA`` and its ratio
+        ``mscale`` to the system base, the running curves' constants ``P0``, ``Q0`` and the
+        stall admittance ``ystall_r + j ystall_i`` (``ystall2`` its squared magnitude).
     """
-    problems = []
     lf = np.where(p["CompLF"] > 0, p["CompLF"], 1.0)
-    p["CompLF"] = lf
-    p["Vstall_a"] = p["Vstall"] * (1.0 + p["LFadj"] * (lf - 1.0))
-    p["Vbrk_a"] = p["Vbrk"] * (1.0 + p["LFadj"] * (lf - 1.0))
+    d = dict(load_factor=lf, Vstall_a=p["Vstall"] * (1.0 + p["LFadj"] * (lf - 1.0)),
+             Vbrk_a=p["Vbrk"] * (1.0 + p["LFadj"] * (lf - 1.0)))
     pmw = s0.real * base_mva
-    p["MVA"] = pmw / lf
-    p["mscale"] = p["MVA"] / base_mva
+    d["MVA"] = pmw / lf
+    d["mscale"] = d["MVA"] / base_mva
     pinit = lf
     qinit = lf * np.tan(np.arccos(np.clip(p["CompPF"], 1e-6, 1.0)))
-    keys = ("Vbrk_a", "Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2", "Kq2", "Nq2")
-    curve = np.array([running_curve.py_func(float(v0[i, 0]), *(float(p[k][i, 0]) for k in keys))
+    curve = [d["Vbrk_a"], *(p[k] for k in ("Kp1", "Np1", "Kq1", "Nq1", "Kp2", "Np2", "Kq2", "Nq2"))]
+    curve = np.array([running_curve.py_func(float(v0[i, 0]), *(float(a[i, 0]) for a in curve))
                       for i in range(v0.shape[0])]).reshape(-1, 2)
-    p["P0"] = pinit - curve[:, :1]
-    p["Q0"] = qinit - curve[:, 1:]
+    d["P0"] = pinit - curve[:, :1]
+    d["Q0"] = qinit - curve[:, 1:]
     ystall = 1.0 / (p["Rstall"] + 1j * p["Xstall"])
-    p["ystall_r"], p["ystall_i"] = ystall.real, ystall.imag
-    p["ystall2"] = np.abs(ystall) ** 2
+    d["ystall_r"], d["ystall_i"] = ystall.real, ystall.imag
+    d["ystall2"] = np.abs(ystall) ** 2
+    _check_initial_point(p, d, pmw, v0, where)
+    disc = np.zeros((v0.shape[0], len(DISCRETE)))
+    disc[:, [DISC.runA, DISC.runB, DISC.fthA, DISC.fthB, DISC.kcon, DISC.kmin, DISC.kuv]] = 1.0
+    i0 = np.hypot(pinit, qinit) / v0
+    th0 = i0 ** 2 * p["Rstall"]
+    return LoadInit(np.stack([v0, np.ones_like(v0), th0, th0]), disc, Values(d))
+
+
+def _check_initial_point(p, d, pmw, v0, where) -> None:
+    """:class:`CaseError` listing every motor with no power, an initial voltage below its
+    stall voltage or inconsistent contactor voltages."""
+    problems = []
     for i in range(v0.shape[0]):
         if pmw[i, 0] <= 0:
             problems.append(f"{where[i]}: motor power {pmw[i, 0]:g} MW must be > 0")
-        if v0[i, 0] < p["Vstall_a"][i, 0]:
-            problems.append(f"{where[i]}: initial voltage {v0[i, 0]:.3f} below Vstall {p['Vstall_a'][i, 0]:.3f}")
+        if v0[i, 0] < d["Vstall_a"][i, 0]:
+            problems.append(f"{where[i]}: initial voltage {v0[i, 0]:.3f} below Vstall {d['Vstall_a'][i, 0]:.3f}")
         if p["Vc2off"][i, 0] > p["Vc1off"][i, 0] or p["Vc2on"][i, 0] > p["Vc1on"][i, 0]:
             problems.append(f"{where[i]}: need Vc2off <= Vc1off and Vc2on <= Vc1on")
     if problems:
         raise CaseError("; ".join(problems), record=NAME)
-    d = np.zeros((v0.shape[0], len(DISCRETE)))
-    d[:, [DISC.runA, DISC.runB, DISC.fthA, DISC.fthB, DISC.kcon, DISC.kmin, DISC.kuv]] = 1.0
-    i0 = np.hypot(pinit, qinit) / v0
-    th0 = i0 ** 2 * p["Rstall"]
-    x = np.stack([v0, np.ones_like(v0), th0, th0])
-    return x, d
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit

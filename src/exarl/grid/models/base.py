@@ -1,22 +1,29 @@
-"""Declarations shared by the dynamic models: parameter tables and their validation.
+"""Declarations shared by the dynamic models: parameter tables, frozen values, validation.
 
-A dynamic model is a module with
+A dynamic model is one module (registered in :data:`exarl.grid.models.REGISTRY`) with
 
-* ``NAME`` (the PSS/E record name), ``FAMILY`` ("generator", "exciter", "governor",
-  "load") and ``STATES`` (names of its continuous states, in block order);
-* ``PARAMS``: a tuple of :class:`Param` (name as in the PSS/E dyr record, default,
-  unit, meaning, validity);
-* ``init``: numpy set-up over the devices, with ``p`` mapping a parameter name to an array
-  of shape ``(n, 1)`` (one row per device); it adds derived values to ``p`` and returns the
-  initial states ``(n_states, n, 1)``;
+* ``NAME`` (the PSS/E record name), ``KIND`` (one of :data:`KINDS`: the component it
+  attaches to) and ``STATES`` (names of its continuous states, in block order);
+  ``USRLOD = True`` if the dyr file writes it as a PSS/E ``USRLOD`` user model;
+* ``PARAMS``: a tuple of :class:`Param` (name, default, unit, meaning, validity, where the
+  value comes from). The parameters read from the dyr record (``source="dyr"``) are
+  declared in the record's PSS/E order: they *are* the record's field list;
+* ``init``: numpy set-up over the devices. ``p`` is the frozen :class:`Values` of
+  :func:`build_params` (name -> read-only array ``(n, 1)``, one row per device); ``init``
+  never writes into it and returns the initial states ``(n_states, n, 1)`` with the
+  model's *derived* values (constants of the equations, the initial operating point's
+  set-points, limits moved to the initial point) as a separate :class:`Values`, in one of
+  the named tuples :data:`GeneratorInit`, :data:`ControlInit`, :data:`LoadInit`;
 * ``COEFS`` (:func:`coefficients`) naming the values the equations read, and
-  ``pack(p)``, the ``(n, len(COEFS))`` array of them (:func:`pack`);
+  ``pack(p, derived)``, the ``(n, len(COEFS))`` array of them (:func:`pack`); a derived
+  value never has a parameter's name (a moved limit ``VMAX`` is ``vmax``);
 * the equations, written once, for **one device in one scenario**: functions compiled by
   :func:`jit` of a coefficient row ``c`` (``COEFS`` order), the device's states ``x``
   (n_states,) and scalar inputs, filling the derivatives ``dx`` (n_states,). The
-  simulator's kernel (:mod:`exarl.grid.kernel`) calls them for every device and scenario;
-  the same functions compile for a GPU thread per scenario (``numba.cuda.jit(device=True)``
-  of ``f.py_func``), and run as plain Python under ``NUMBA_DISABLE_JIT=1``.
+  simulator's kernel (:mod:`exarl.grid.kernel`) calls them for every device and scenario
+  through the dispatch functions of :mod:`exarl.grid.models`; the same functions compile
+  for a GPU thread per scenario (``numba.cuda.jit(device=True)`` of ``f.py_func``), and run
+  as plain Python under ``NUMBA_DISABLE_JIT=1``.
 
 Per-unit conventions: machine quantities are on the machine MVA base; the simulator
 converts currents to the system base at the network interface.
@@ -24,17 +31,32 @@ converts currents to the system base at the network interface.
 
 from __future__ import annotations
 
+import warnings
 from collections import namedtuple
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numba
 import numpy as np
 
 from exarl.grid.errors import CaseError
 
-__all__ = ["Param", "build_params", "quadratic_saturation", "saturation", "jit", "coefficients",
-           "pack", "clip", "magnitude", "jit_inline"]
+__all__ = ["KINDS", "Param", "Values", "GeneratorInit", "ControlInit", "LoadInit", "build_params",
+           "quadratic_saturation", "saturation", "jit", "coefficients", "pack", "moved_limits", "clip", "magnitude",
+           "jit_inline"]
+
+#: What a dynamic model attaches to: a generator's machine, its exciter or its governor, or a load.
+KINDS = ("generator", "exciter", "governor", "load")
+
+#: ``init`` of a generator model: states ``x`` (n_states, n, 1), field voltage ``efd`` and
+#: mechanical power ``pm`` (n, 1) of the steady state (``efd`` None without a field winding,
+#: GENCLS), ``derived`` values (:class:`Values`).
+GeneratorInit = namedtuple("GeneratorInit", "x efd pm derived")
+#: ``init`` of an exciter or a governor model: states ``x`` (n_states, n, 1) and ``derived``.
+ControlInit = namedtuple("ControlInit", "x derived")
+#: ``init`` of a load model: states ``x`` (n_states, n, 1), discrete variables ``disc``
+#: (n, len(DISCRETE)) and ``derived``.
+LoadInit = namedtuple("LoadInit", "x disc derived")
 
 
 def jit(fn):
@@ -60,10 +82,64 @@ def coefficients(*names: str):
     return namedtuple("Coefs", names)(*range(len(names)))
 
 
-def pack(p: Mapping[str, np.ndarray], coefs) -> np.ndarray:
-    """The ``(n, len(coefs))`` float array of ``p[name]`` (each (n, 1)) in ``coefs`` order."""
-    return np.ascontiguousarray(np.hstack([np.broadcast_to(np.asarray(p[k], float), p[coefs._fields[0]].shape)
+def pack(p: Mapping[str, np.ndarray], derived: Mapping[str, np.ndarray], coefs) -> np.ndarray:
+    """The ``(n, len(coefs))`` float array of each name of ``coefs``, in order, from the
+    ``derived`` values or else the parameters ``p`` (each (n, 1))."""
+    def value(k):
+        return derived[k] if k in derived else p[k]
+
+    shape = value(coefs._fields[0]).shape
+    return np.ascontiguousarray(np.hstack([np.broadcast_to(np.asarray(value(k), float), shape)
                                            for k in coefs._fields]))
+
+
+class Values(Mapping):
+    """A frozen table of per-device values: name -> read-only array ``(n, 1)`` (one row per
+    device). The parameters of a model (:func:`build_params`) and its derived values
+    (``init``) are each one; neither changes once made.
+
+    >>> v = Values({"H": [[5.0], [3.0]]})
+    >>> v["H"][:, 0].tolist(), v.n
+    ([5.0, 3.0], 2)
+    >>> v["H"] = 1.0
+    Traceback (most recent call last):
+    ...
+    TypeError: Values are frozen: 'H' cannot be set (a model's derived values go in the table its init returns)
+    """
+
+    __slots__ = ("_values",)
+
+    def __init__(self, values: Mapping[str, Any]):
+        frozen = {}
+        for k, v in values.items():
+            a = np.array(v)
+            a.setflags(write=False)
+            frozen[str(k)] = a
+        object.__setattr__(self, "_values", frozen)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __setitem__(self, name, value):
+        raise TypeError(f"Values are frozen: {name!r} cannot be set (a model's derived values go in the table "
+                        f"its init returns)")
+
+    def __setattr__(self, name, value):
+        raise TypeError("Values are frozen")
+
+    @property
+    def n(self) -> int:
+        """Number of devices (rows)."""
+        return next(iter(self._values.values())).shape[0] if self._values else 0
+
+    def __repr__(self) -> str:
+        return f"Values({', '.join(self._values)}; n={self.n})"
 
 #: Validity rules understood by :class:`Param` (a rule name -> predicate on the value).
 _RULES = {
@@ -79,7 +155,7 @@ class Param:
     """One entry of a model's parameter table."""
 
     name: str
-    """Name as in the PSS/E dyr record (and the data layer's ``DYR_FIELDS``)."""
+    """Name as in the PSS/E dyr record (ANDES's spelling where ANDES has the model)."""
     default: float | None
     """Value used when the record omits it; ``None`` means the record must give it."""
     unit: str
@@ -88,6 +164,16 @@ class Param:
     """One line saying what it is."""
     valid: str = "any"
     """Validity rule: one of ``any``, ``positive``, ``nonnegative``, ``fraction``."""
+    source: str = "dyr"
+    """Where the value comes from: ``"dyr"``, a field of the model's dyr record (these, in
+    declaration order, are the record's fields in PSS/E order); ``"raw"``, the generator's
+    raw-file record (ZSORCE); ``"option"``, exarl's modelling choice (set by ``overrides``)."""
+
+    def __post_init__(self) -> None:
+        if self.valid not in _RULES:
+            raise ValueError(f"Param {self.name}: valid must be one of {sorted(_RULES)}, not {self.valid!r}")
+        if self.source not in ("dyr", "raw", "option"):
+            raise ValueError(f"Param {self.name}: source must be 'dyr', 'raw' or 'option', not {self.source!r}")
 
 
 def build_params(
@@ -96,8 +182,9 @@ def build_params(
     records: Sequence[Mapping[str, Any]],
     where: Sequence[str],
     overrides: Mapping[str, float] | None = None,
-) -> dict[str, np.ndarray]:
-    """Turn per-device parameter dicts into validated ``(n, 1)`` arrays.
+) -> Values:
+    """Turn per-device parameter dicts into the frozen, validated ``(n, 1)`` arrays of
+    :class:`Values`.
 
     Parameters
     ----------
@@ -138,6 +225,25 @@ def build_params(
         out[q.name] = vals[:, None]
     if problems:
         raise CaseError(f"{len(problems)} invalid {name} parameter(s): " + "; ".join(problems), record=name)
+    return Values(out)
+
+
+def moved_limits(p: Mapping[str, np.ndarray], limits, where: Sequence[str] | None, model: str, what: str,
+                 how: str) -> dict[str, np.ndarray]:
+    """The limits in effect at the initial point, as derived values.
+
+    ``limits``: ``(name, param, beyond, value)`` per limit: ``p[param]`` where ``beyond``
+    (n, 1) is False, else ``value`` (n, 1), under the derived name ``name``. Each limit that
+    moves for some device is warned, in order, naming the devices (``where``, else their
+    indices): ``"TGOV1 [...]: initial valve outside VMAX; VMAX moved to it"`` for ``what =
+    "initial valve"``, ``how = "moved to it"``.
+    """
+    out = {}
+    for name, param, beyond, value in limits:
+        if np.any(beyond):
+            devices = [where[i] if where else i for i in np.flatnonzero(beyond[:, 0])]
+            warnings.warn(f"{model} {devices}: {what} outside {param}; {param} {how}", stacklevel=3)
+        out[name] = np.where(beyond, value, p[param])
     return out
 
 

@@ -23,11 +23,11 @@ import warnings
 
 import numpy as np
 
-from exarl.grid.models.base import Param, clip, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, quadratic_saturation, saturation
 from exarl.grid.models.base import pack as _pack
 
 NAME = "EXDC1"
-FAMILY = "exciter"
+KIND = "exciter"
 STATES = ("vm", "vll", "vr", "efd", "xf")
 
 PARAMS = (
@@ -54,33 +54,35 @@ COEFS = coefficients("TR", "TB", "TA", "KA", "VRMAX", "VRMIN", "KE", "TE", "TF1"
                      "satA", "satB")
 
 
-def prepare(p):
-    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
+def constants(p) -> dict:
+    """The derived constants of the equations (names as in :data:`COEFS`), (n, 1) each."""
     e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
     e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
-    p["satA"], p["satB"] = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
-    p["kftf"] = p["KF"] / p["TF1"]
-    p["tctb"] = np.where(p["TB"] > 0, p["TC"] / np.where(p["TB"] > 0, p["TB"], 1.0), 1.0)
+    sat_a, sat_b = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
+    return dict(satA=sat_a, satB=sat_b, kftf=p["KF"] / p["TF1"],
+                tctb=np.where(p["TB"] > 0, p["TC"] / np.where(p["TB"] > 0, p["TB"], 1.0), 1.0))
 
 
-def init(p, efd0, vt0, where=None):
-    """States for field voltage ``efd0`` and terminal voltage ``vt0`` (n, 1); sets ``Vref``."""
-    prepare(p)
-    vr0 = (p["KE"] + saturation.py_func(efd0, p["satA"], p["satB"])) * efd0
+def init(p, efd0, vt0, where=None) -> ControlInit:
+    """States for field voltage ``efd0`` and terminal voltage ``vt0`` (n, 1); the derived
+    values are :func:`constants` and the voltage reference ``Vref``."""
+    d = constants(p)
+    vr0 = (p["KE"] + saturation.py_func(efd0, d["satA"], d["satB"])) * efd0
     out = (vr0 > p["VRMAX"]) | (vr0 < p["VRMIN"])
     if np.any(out):
         idx = np.flatnonzero(out)
-        warnings.warn(f"EXDC1 {[where[i] if where else i for i in idx]}: initial VR outside VRMIN..VRMAX", stacklevel=2)
+        warnings.warn(f"EXDC1 {[where[i] if where else i for i in idx]}: initial VR outside VRMIN..VRMAX",
+                      stacklevel=2)
     y0 = vr0 / p["KA"]
-    vll0 = np.where(p["TB"] > 0, y0 * (1.0 - p["tctb"]), 0.0)
-    xf0 = p["kftf"] * efd0
-    p["Vref"] = vt0 + y0
-    return np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0])
+    vll0 = np.where(p["TB"] > 0, y0 * (1.0 - d["tctb"]), 0.0)
+    xf0 = d["kftf"] * efd0
+    d["Vref"] = vt0 + y0
+    return ControlInit(np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0]), Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit

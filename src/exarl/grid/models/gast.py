@@ -12,15 +12,13 @@ Reference: PSS/E Model Library (GAST); ANDES ``andes/models/governor/gast.py``.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
 from exarl.grid.models.base import pack as _pack
 
 NAME = "GAST"
-FAMILY = "governor"
+KIND = "governor"
 STATES = ("x1", "x2", "x3")
 PARAMS = (
     Param("R", None, "pu", "droop", "positive"),
@@ -35,21 +33,22 @@ PARAMS = (
 )
 
 
-def init(p, pm0, where=None):
-    for lim, cond in (("VMAX", pm0 > p["VMAX"]), ("VMIN", pm0 < p["VMIN"]), ("AT", pm0 > p["AT"])):
-        if np.any(cond):
-            warnings.warn(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(cond[:, 0])]}: initial output outside {lim}; {lim} moved to it", stacklevel=2)
-            p[lim] = np.where(cond, pm0, p[lim])
-    p["P0"] = pm0
-    return np.stack([pm0, pm0, pm0])
+#: ``at``, ``vmax``, ``vmin``: the limits in effect (AT, VMAX, VMIN or the initial output beyond them)
+COEFS = coefficients("R", "T1", "T2", "T3", "at", "KT", "vmax", "vmin", "Dt", "P0")
 
 
-COEFS = coefficients("R", "T1", "T2", "T3", "AT", "KT", "VMAX", "VMIN", "Dt", "P0")
+def init(p, pm0, where=None) -> ControlInit:
+    """States for mechanical power ``pm0`` (n, 1); derived: ``P0`` and the limits in effect
+    (an initial output beyond VMAX, VMIN or AT moves that limit to it, warned)."""
+    d = moved_limits(p, (("vmax", "VMAX", pm0 > p["VMAX"], pm0), ("vmin", "VMIN", pm0 < p["VMIN"], pm0),
+                         ("at", "AT", pm0 > p["AT"], pm0)), where, NAME, "initial output", "moved to it")
+    d["P0"] = pm0
+    return ControlInit(np.stack([pm0, pm0, pm0]), Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit
@@ -61,11 +60,11 @@ def pm(c, x, omega):
 @jit
 def derivatives(c, x, omega, dx):
     """Fill ``dx`` (3,) for speed deviation ``omega`` (pu) of one device."""
-    at = c[COEFS.AT]
+    at = c[COEFS.at]
     u = np.minimum(c[COEFS.P0] - omega / c[COEFS.R], at + c[COEFS.KT] * (at - x[2]))
-    x1 = clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX])
+    x1 = clip(x[0], c[COEFS.vmin], c[COEFS.vmax])
     r = (u - x1) / c[COEFS.T1]
-    held = (x1 >= c[COEFS.VMAX] and r > 0) or (x1 <= c[COEFS.VMIN] and r < 0)
+    held = (x1 >= c[COEFS.vmax] and r > 0) or (x1 <= c[COEFS.vmin] and r < 0)
     dx[0] = 0.0 if held else r
     dx[1] = (x1 - x[1]) / c[COEFS.T2]
     dx[2] = (x[1] - x[2]) / c[COEFS.T3]

@@ -20,20 +20,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param, coefficients, jit
+from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit
 from exarl.grid.models.base import pack as _pack
 
 NAME = "GENCLS"
-FAMILY = "generator"
+KIND = "generator"
 STATES = ("delta", "omega")
 OMEGA_B = 2.0 * np.pi * 60.0
 
 PARAMS = (
     Param("H", None, "s", "inertia constant (machine base)", "positive"),
     Param("D", 0.0, "pu", "damping (machine base, per pu speed)", "nonnegative"),
-    Param("ra", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative"),
-    Param("xs", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive"),
-    Param("speed_effects", 1.0, "-", "1: Tm = Pm/speed (PSS/E); 0: Tm = Pm (ANDES)", "fraction"),
+    Param("ra", 0.0, "pu", "source resistance (raw ZSORCE, machine base)", "nonnegative", "raw"),
+    Param("xs", None, "pu", "source reactance X'd (raw ZSORCE, machine base)", "positive", "raw"),
+    Param("speed_effects", 1.0, "-", "1: Tm = Pm/speed (PSS/E); 0: Tm = Pm (ANDES)", "fraction", "option"),
 )
 COEFS = coefficients("E0", "H", "D", "speed_effects", "yr", "yi")
 
@@ -43,32 +43,32 @@ def admittance(p):
     return 1.0 / (p["ra"] + 1j * p["xs"])
 
 
-def init(p, v, s):
+def init(p, v, s) -> GeneratorInit:
     """Initial states from the power-flow terminal voltage and output.
 
     Parameters
     ----------
-    p : dict of (n, 1) arrays (updated in place with ``E0``)
+    p : Values of (n, 1) arrays
     v : complex array (n, 1), terminal voltage (pu)
     s : complex array (n, 1), generator output P + jQ (pu machine base)
 
     Returns
     -------
-    x : array (2, n, 1); efd : None; pm : array (n, 1) mechanical power (pu machine base)
+    GeneratorInit
+        ``x`` (2, n, 1); ``efd`` None; ``pm`` (n, 1) mechanical power (pu machine base);
+        ``derived``: the internal voltage ``E0`` and the admittance ``yr + j yi``.
     """
     i = np.conj(s / v)
     e = v + (p["ra"] + 1j * p["xs"]) * i
-    p["E0"] = np.abs(e)
     y = admittance(p)
-    p["yr"], p["yi"] = y.real, y.imag
     x = np.stack([np.angle(e), np.zeros(e.shape)])
     pm = np.real(e * np.conj(i))
-    return x, None, pm
+    return GeneratorInit(x, None, pm, Values({"E0": np.abs(e), "yr": y.real, "yi": y.imag}))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit

@@ -34,11 +34,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit, quadratic_saturation, saturation
 from exarl.grid.models.base import pack as _pack
 
 NAME = "GENROU"
-FAMILY = "generator"
+KIND = "generator"
 STATES = ("delta", "omega", "eqp", "psikd", "phi1q", "phi2q")
 OMEGA_B = 2.0 * np.pi * 60.0
 
@@ -57,8 +57,9 @@ PARAMS = (
     Param("Xl", None, "pu", "stator leakage reactance", "nonnegative"),
     Param("S10", 0.0, "pu", "saturation at 1.0 pu flux", "nonnegative"),
     Param("S12", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
-    Param("ra", 0.0, "pu", "armature resistance (raw ZSORCE real part)", "nonnegative"),
-    Param("speed_effects", 1.0, "-", "1: E'' = speed x flux and Tm = Pm/speed (PSS/E); 0: neither (ANDES)", "fraction"),
+    Param("ra", 0.0, "pu", "armature resistance (raw ZSORCE real part)", "nonnegative", "raw"),
+    Param("speed_effects", 1.0, "-", "1: E'' = speed x flux and Tm = Pm/speed (PSS/E); 0: neither (ANDES)",
+          "fraction", "option"),
 )
 COEFS = coefficients("Td10", "Td20", "Tq10", "Tq20", "D", "Xd", "Xq", "Xd1", "Xq1", "Xl", "k1d", "k2d", "k3d",
                      "k1q", "k2q", "k3q", "kq", "yr", "yi", "inv2h", "kw", "satA", "satB")
@@ -69,7 +70,8 @@ def check(p):
     for i in range(p["Xd"].shape[0]):
         xd, xq, xdp, xqp, xpp, xl = (float(p[k][i, 0]) for k in ("Xd", "Xq", "Xd1", "Xq1", "Xd2", "Xl"))
         if not (xd >= xdp > xpp > xl and xq >= xqp > xpp):
-            bad.append((i, f"need Xd >= X'd > X''d > Xl and Xq >= X'q > X''d, got {xd:g} {xdp:g} {xpp:g} {xl:g} / {xq:g} {xqp:g}"))
+            bad.append((i, f"need Xd >= X'd > X''d > Xl and Xq >= X'q > X''d, got {xd:g} {xdp:g} {xpp:g} {xl:g} / "
+                           f"{xq:g} {xqp:g}"))
     return bad
 
 
@@ -77,27 +79,26 @@ def admittance(p):
     return 1.0 / (p["ra"] + 1j * p["Xd2"])
 
 
-def prepare(p):
-    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
+def constants(p) -> dict:
+    """The derived constants of the equations (names as in :data:`COEFS`), (n, 1) each."""
     xd, xq, xdp, xqp, xpp, xl = p["Xd"], p["Xq"], p["Xd1"], p["Xq1"], p["Xd2"], p["Xl"]
-    p["k1d"], p["k2d"], p["k3d"] = (xpp - xl) / (xdp - xl), (xdp - xpp) / (xdp - xl), (xdp - xpp) / (xdp - xl) ** 2
-    p["k1q"], p["k2q"], p["k3q"] = (xpp - xl) / (xqp - xl), (xqp - xpp) / (xqp - xl), (xqp - xpp) / (xqp - xl) ** 2
-    p["kq"] = (xq - xl) / (xd - xl)
     y = admittance(p)
-    p["yr"], p["yi"] = y.real, y.imag
-    p["inv2h"] = 0.5 / p["H"]
-    p["kw"] = p["speed_effects"]
-    p["satA"], p["satB"] = quadratic_saturation(p["S10"], p["S12"])
+    sat_a, sat_b = quadratic_saturation(p["S10"], p["S12"])
+    return dict(k1d=(xpp - xl) / (xdp - xl), k2d=(xdp - xpp) / (xdp - xl), k3d=(xdp - xpp) / (xdp - xl) ** 2,
+                k1q=(xpp - xl) / (xqp - xl), k2q=(xqp - xpp) / (xqp - xl), k3q=(xqp - xpp) / (xqp - xl) ** 2,
+                kq=(xq - xl) / (xd - xl), yr=y.real, yi=y.imag, inv2h=0.5 / p["H"], kw=p["speed_effects"],
+                satA=sat_a, satB=sat_b)
 
 
-def init(p, v, s):
-    """Steady state at terminal voltage ``v`` and output ``s`` ((n, 1), machine base)."""
-    prepare(p)
+def init(p, v, s) -> GeneratorInit:
+    """Steady state at terminal voltage ``v`` and output ``s`` ((n, 1), machine base):
+    ``x`` (6, n, 1), ``efd`` and ``pm`` (n, 1), ``derived`` (:func:`constants`)."""
+    d = constants(p)
     ra, xq, xpp, xdp, xqp, xl, xd = p["ra"], p["Xq"], p["Xd2"], p["Xd1"], p["Xq1"], p["Xl"], p["Xd"]
     i = np.conj(s / v)
     epp = v + (ra + 1j * xpp) * i
-    se = saturation.py_func(np.abs(epp), p["satA"], p["satB"])
-    delta = np.angle(epp * (1.0 + se * p["kq"]) + 1j * (xq - xpp) * i)
+    se = saturation.py_func(np.abs(epp), d["satA"], d["satB"])
+    delta = np.angle(epp * (1.0 + se * d["kq"]) + 1j * (xq - xpp) * i)
     rot = np.exp(-1j * delta)
     ir, er = i * rot, epp * rot
     iq, id_ = ir.real, -ir.imag
@@ -108,12 +109,12 @@ def init(p, v, s):
     phi2 = phi1 - (xqp - xl) * iq
     efd = eqp + (xd - xdp) * id_ + se * psidpp
     pm = psidpp * iq - psiqpp * id_
-    return np.stack([delta, np.zeros_like(delta), eqp, psikd, phi1, phi2]), efd, pm
+    return GeneratorInit(np.stack([delta, np.zeros_like(delta), eqp, psikd, phi1, phi2]), efd, pm, Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit

@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import Param, coefficients, jit, quadratic_saturation, saturation
+from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit, quadratic_saturation, saturation
 from exarl.grid.models.base import pack as _pack
 
 NAME = "GENSAL"
-FAMILY = "generator"
+KIND = "generator"
 STATES = ("delta", "omega", "eqp", "psikd", "psiqpp")
 OMEGA_B = 2.0 * np.pi * 60.0
 
@@ -45,7 +45,7 @@ PARAMS = (
     Param("Xl", None, "pu", "stator leakage reactance", "nonnegative"),
     Param("S10", 0.0, "pu", "saturation at 1.0 pu flux", "nonnegative"),
     Param("S12", 0.0, "pu", "saturation at 1.2 pu flux", "nonnegative"),
-    Param("ra", 0.0, "pu", "armature resistance Ra (raw ZSORCE real part)", "nonnegative"),
+    Param("ra", 0.0, "pu", "armature resistance Ra (raw ZSORCE real part)", "nonnegative", "raw"),
 )
 COEFS = coefficients("Td10", "Td20", "Tq20", "D", "k1", "k2", "k3", "yr", "yi", "inv2h", "xpl", "xdp", "xqpp",
                      "satA", "satB")
@@ -66,25 +66,20 @@ def admittance(p):
     return 1.0 / (p["ra"] + 1j * p["Xd2"])
 
 
-def prepare(p):
-    """Derived constants (added to ``p``, names as in :data:`COEFS`)."""
+def constants(p) -> dict:
+    """The derived constants of the equations (names as in :data:`COEFS`), (n, 1) each."""
     xp, xpp, xl, xd, xq = p["Xd1"], p["Xd2"], p["Xl"], p["Xd"], p["Xq"]
-    p["k1"] = (xpp - xl) / (xp - xl)
-    p["k2"] = (xp - xpp) / (xp - xl)
-    p["k3"] = (xp - xpp) / (xp - xl) ** 2
     y = admittance(p)
-    p["yr"], p["yi"] = y.real, y.imag
-    p["inv2h"] = 0.5 / p["H"]
-    p["xpl"], p["xdp"], p["xqpp"] = xp - xl, xd - xp, xq - xpp
-    p["satA"], p["satB"] = quadratic_saturation(p["S10"], p["S12"])
+    sat_a, sat_b = quadratic_saturation(p["S10"], p["S12"])
+    return dict(k1=(xpp - xl) / (xp - xl), k2=(xp - xpp) / (xp - xl), k3=(xp - xpp) / (xp - xl) ** 2,
+                yr=y.real, yi=y.imag, inv2h=0.5 / p["H"], xpl=xp - xl, xdp=xd - xp, xqpp=xq - xpp,
+                satA=sat_a, satB=sat_b)
 
 
-def init(p, v, s):
-    """Steady state at terminal voltage ``v`` and output ``s`` (both (n, 1), machine base).
-
-    Returns ``(x (5, n, 1), efd (n, 1), pm (n, 1))``.
-    """
-    prepare(p)
+def init(p, v, s) -> GeneratorInit:
+    """Steady state at terminal voltage ``v`` and output ``s`` (both (n, 1), machine base):
+    ``x`` (5, n, 1), ``efd`` and ``pm`` (n, 1), ``derived`` (:func:`constants`)."""
+    d = constants(p)
     ra, xq, xpp, xp, xl, xd = p["ra"], p["Xq"], p["Xd2"], p["Xd1"], p["Xl"], p["Xd"]
     i = np.conj(s / v)
     delta = np.angle(v + (ra + 1j * xq) * i)
@@ -95,15 +90,15 @@ def init(p, v, s):
     psidpp, psiqpp = epp.real, epp.imag
     eqp = psidpp + id_ * (xp - xpp)
     psikd = eqp - (xp - xl) * id_
-    efd = eqp * (1.0 + saturation.py_func(eqp, p["satA"], p["satB"])) + (xd - xp) * id_
+    efd = eqp * (1.0 + saturation.py_func(eqp, d["satA"], d["satB"])) + (xd - xp) * id_
     pm = psidpp * iq - psiqpp * id_
     x = np.stack([delta, np.zeros_like(delta), eqp, psikd, psiqpp])
-    return x, efd, pm
+    return GeneratorInit(x, efd, pm, Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit

@@ -13,7 +13,7 @@ from exarl.grid.models import wsieg1
 from exarl.grid.models.base import Param
 
 NAME = "IEEEG1"
-FAMILY = "governor"
+KIND = "governor"
 STATES = wsieg1.STATES
 PARAMS = (
     Param("BUS2", 0.0, "-", "bus of the low-pressure unit (unused)"),
@@ -23,6 +23,7 @@ PARAMS = (
 
 
 def init(p, pm0, where=None):
+    """:func:`exarl.grid.models.wsieg1.init` (IEEEG1 has no deadbands nor gate table)."""
     return wsieg1.init(p, pm0, where, unsupported=())
 
 

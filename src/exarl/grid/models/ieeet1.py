@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.models import exdc1
-from exarl.grid.models.base import Param
+from exarl.grid.models.base import Param, Values
 
 NAME = "IEEET1"
-FAMILY = "exciter"
+KIND = "exciter"
 STATES = exdc1.STATES
 
 PARAMS = (
@@ -40,18 +40,21 @@ PARAMS = (
 COEFS = exdc1.COEFS
 
 
-def _as_exdc1(p):
-    if "TF1" not in p:
-        p["TF1"] = p["TF"]
-        p["TB"] = np.zeros_like(p["TA"])
-        p["TC"] = np.zeros_like(p["TA"])
-    return p
+def as_exdc1(p) -> Values:
+    """The IEEET1 parameters ``p`` as EXDC1's: TF is EXDC1's TF1, no lead-lag (TB = TC = 0)."""
+    zero = np.zeros_like(p["TA"])
+    return Values({**p, "TF1": p["TF"], "TB": zero, "TC": zero})
 
 
 def init(p, efd0, vt0, where=None):
-    return exdc1.init(_as_exdc1(p), efd0, vt0, where)
+    """:func:`exarl.grid.models.exdc1.init` of :func:`as_exdc1`."""
+    return exdc1.init(as_exdc1(p), efd0, vt0, where)
 
 
-pack = exdc1.pack
+def pack(p, derived):
+    """:func:`exarl.grid.models.exdc1.pack` of :func:`as_exdc1`."""
+    return exdc1.pack(as_exdc1(p), derived)
+
+
 efd = exdc1.efd
 derivatives = exdc1.derivatives

@@ -13,16 +13,14 @@ A zero T1, T4, T5 or T6 makes that lag algebraic. Reference: IEEE Committee Repo
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
 from exarl.grid.models.base import pack as _pack
 from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "IEESGO"
-FAMILY = "governor"
+KIND = "governor"
 STATES = ("f1", "f2", "f3", "f4", "f5")
 PARAMS = (
     Param("T1", 0.0, "s", "controller lag", "nonnegative"),
@@ -39,25 +37,26 @@ PARAMS = (
 )
 
 
-COEFS = coefficients("T1", "T2", "T3", "T4", "T5", "T6", "K1", "K2", "K3", "PMAX", "PMIN", "P0")
+#: ``pmax``, ``pmin``: the limits in effect (PMAX, PMIN or the initial output beyond them)
+COEFS = coefficients("T1", "T2", "T3", "T4", "T5", "T6", "K1", "K2", "K3", "pmax", "pmin", "P0")
 
 
-def init(p, pm0, where=None):
+def init(p, pm0, where=None) -> ControlInit:
+    """States for mechanical power ``pm0`` (n, 1); derived: ``P0`` (the limiter's output) and
+    the limits in effect (an initial output beyond PMAX or PMIN moves the limit to it, warned)."""
     k2, k3 = p["K2"], p["K3"]
     gain = (1.0 - k2) + (1.0 - k3) * k2 + k3 * k2   # Pm / f3 in steady state
     h0 = pm0 / gain
-    for lim, cond in (("PMAX", h0 > p["PMAX"]), ("PMIN", h0 < p["PMIN"])):
-        if np.any(cond):
-            warnings.warn(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(cond[:, 0])]}: initial output outside {lim}; {lim} moved to it", stacklevel=2)
-            p[lim] = np.where(cond, h0, p[lim])
-    p["P0"] = h0
+    d = moved_limits(p, (("pmax", "PMAX", h0 > p["PMAX"], h0), ("pmin", "PMIN", h0 < p["PMIN"], h0)), where,
+                     NAME, "initial output", "moved to it")
+    d["P0"] = h0
     z = np.zeros_like(h0)
-    return np.stack([z, z, h0, k2 * h0, k3 * k2 * h0])
+    return ControlInit(np.stack([z, z, h0, k2 * h0, k3 * k2 * h0]), Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit
@@ -65,7 +64,7 @@ def _chain(c, x, omega):
     """Block outputs ``(f1, h, f3, f4, f5)`` of one device."""
     f1 = lag_out(x[0], c[COEFS.K1] * omega, c[COEFS.T1])
     y2 = f1 * c[COEFS.T2] / c[COEFS.T3] + x[1]
-    h = clip(c[COEFS.P0] - y2, c[COEFS.PMIN], c[COEFS.PMAX])
+    h = clip(c[COEFS.P0] - y2, c[COEFS.pmin], c[COEFS.pmax])
     f3 = lag_out(x[2], h, c[COEFS.T4])
     f4 = lag_out(x[3], c[COEFS.K2] * f3, c[COEFS.T5])
     f5 = lag_out(x[4], c[COEFS.K3] * f4, c[COEFS.T6])

@@ -13,15 +13,13 @@ Reference: PSS/E Model Library (TGOV1); ANDES ``andes/models/governor/tgov1.py``
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
 from exarl.grid.models.base import pack as _pack
 
 NAME = "TGOV1"
-FAMILY = "governor"
+KIND = "governor"
 STATES = ("x1", "x2")
 PARAMS = (
     Param("R", None, "pu", "droop", "positive"),
@@ -34,35 +32,36 @@ PARAMS = (
 )
 
 
-COEFS = coefficients("R", "T1", "VMAX", "VMIN", "T3", "Dt", "P0", "r")
+#: ``vmax``, ``vmin``: the valve limits in effect (VMAX, VMIN or the initial valve beyond them)
+COEFS = coefficients("R", "T1", "vmax", "vmin", "T3", "Dt", "P0", "r")
 
 
-def init(p, pm0, where=None):
-    for lim, cond in (("VMAX", pm0 > p["VMAX"]), ("VMIN", pm0 < p["VMIN"])):
-        if np.any(cond):
-            warnings.warn(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(cond[:, 0])]}: initial valve outside {lim}; {lim} moved to it", stacklevel=2)
-            p[lim] = np.where(cond, pm0, p[lim])
-    p["P0"] = pm0
-    p["r"] = p["T2"] / p["T3"]
-    return np.stack([pm0, pm0 * (1.0 - p["r"])])
+def init(p, pm0, where=None) -> ControlInit:
+    """States for mechanical power ``pm0`` (n, 1); derived: ``P0``, ``r = T2/T3`` and the
+    limits in effect (an initial valve outside VMIN..VMAX moves the limit to it, warned)."""
+    d = moved_limits(p, (("vmax", "VMAX", pm0 > p["VMAX"], pm0), ("vmin", "VMIN", pm0 < p["VMIN"], pm0)), where,
+                     NAME, "initial valve", "moved to it")
+    d["P0"] = pm0
+    d["r"] = p["T2"] / p["T3"]
+    return ControlInit(np.stack([pm0, pm0 * (1.0 - d["r"])]), Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit
 def pm(c, x, omega):
     """Mechanical power (pu machine base) of one device at speed deviation ``omega`` (pu)."""
-    return clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX]) * c[COEFS.r] + x[1] - c[COEFS.Dt] * omega
+    return clip(x[0], c[COEFS.vmin], c[COEFS.vmax]) * c[COEFS.r] + x[1] - c[COEFS.Dt] * omega
 
 
 @jit
 def derivatives(c, x, omega, dx):
     """Fill ``dx`` (2,) for speed deviation ``omega`` (pu) of one device."""
-    x1 = clip(x[0], c[COEFS.VMIN], c[COEFS.VMAX])
+    x1 = clip(x[0], c[COEFS.vmin], c[COEFS.vmax])
     r = (c[COEFS.P0] - omega / c[COEFS.R] - x1) / c[COEFS.T1]
-    held = (x1 >= c[COEFS.VMAX] and r > 0) or (x1 <= c[COEFS.VMIN] and r < 0)
+    held = (x1 >= c[COEFS.vmax] and r > 0) or (x1 <= c[COEFS.vmin] and r < 0)
     dx[0] = 0.0 if held else r
     dx[1] = (x1 * (1.0 - c[COEFS.r]) - x[1]) / c[COEFS.T3]

@@ -20,17 +20,15 @@ Reference: PSS/E Model Library (WSIEG1, IEEEG1); IEEE Committee Report 1973.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import Param, clip, coefficients, jit
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
 from exarl.grid.models.base import pack as _pack
 from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "WSIEG1"
-FAMILY = "governor"
+KIND = "governor"
 STATES = ("xll", "gv", "x4", "x5", "x6", "x7")
 
 PARAMS = (
@@ -59,14 +57,16 @@ PARAMS = (
     Param("DB1", 0.0, "Hz", "intentional deadband (not modelled)"),
     Param("ERR", 0.0, "Hz", "deadband hysteresis (not modelled)"),
     Param("DB2", 0.0, "MW", "unintentional deadband (not modelled)"),
-    *(Param(f"{nm}{k}", 0.0, "pu", "nonlinear gain table point (not modelled)") for k in range(1, 6) for nm in ("GV", "PGV")),
+    *(Param(f"{nm}{k}", 0.0, "pu", "nonlinear gain table point (not modelled)")
+      for k in range(1, 6) for nm in ("GV", "PGV")),
     Param("IBLOCK", 0.0, "-", "governor blocking option (not modelled)"),
 )
 
 UNSUPPORTED = ("DB1", "ERR", "DB2", *(f"{nm}{k}" for k in range(1, 6) for nm in ("GV", "PGV")), "IBLOCK")
 
 
-COEFS = coefficients("K", "T1", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "T5", "T6", "T7", "K1", "K3", "K5", "K7",
+#: ``pmax``, ``pmin``: the gate limits in effect (PMAX, PMIN, or moved beyond the initial gate)
+COEFS = coefficients("K", "T1", "T3", "UO", "UC", "pmax", "pmin", "T4", "T5", "T6", "T7", "K1", "K3", "K5", "K7",
                      "P0", "t2t1")
 
 
@@ -74,9 +74,10 @@ def _stage_k(p):
     return p["K1"] + p["K3"] + p["K5"] + p["K7"]
 
 
-def init(p, pm0, where=None, unsupported=UNSUPPORTED):
-    """States for mechanical power ``pm0`` (n, 1); sets ``P0`` and may relax limits."""
-    p["t2t1"] = np.where(p["T1"] > 0, p["T2"] / np.where(p["T1"] > 0, p["T1"], 1.0), 0.0)
+def init(p, pm0, where=None, unsupported=UNSUPPORTED) -> ControlInit:
+    """States for mechanical power ``pm0`` (n, 1); derived: ``P0`` (the initial gate),
+    ``t2t1 = T2/T1`` and the gate limits in effect (moved 0.1 beyond an initial gate outside
+    PMIN..PMAX, warned). A record that uses one of ``unsupported`` raises :class:`CaseError`."""
     used = [(k, i) for k in unsupported if k in p for i in np.flatnonzero(p[k][:, 0] != 0)]
     if used:
         raise CaseError(f"{NAME}: unsupported features in use (deadband / gate table): "
@@ -85,25 +86,23 @@ def init(p, pm0, where=None, unsupported=UNSUPPORTED):
     if np.any(ksum <= 0):
         raise CaseError(f"{NAME}: K1 + K3 + K5 + K7 must be > 0", record=NAME)
     gv0 = pm0 / ksum
-    for lim, cond, new in (("PMAX", gv0 > p["PMAX"], gv0 + 0.1), ("PMIN", gv0 < p["PMIN"], gv0 - 0.1)):
-        if np.any(cond):
-            idx = np.flatnonzero(cond[:, 0])
-            warnings.warn(f"{NAME} {[where[i] if where else i for i in idx]}: initial gate outside {lim}; {lim} moved to gv0 +/- 0.1", stacklevel=2)
-            p[lim] = np.where(cond, new, p[lim])
-    p["P0"] = gv0
+    d = moved_limits(p, (("pmax", "PMAX", gv0 > p["PMAX"], gv0 + 0.1), ("pmin", "PMIN", gv0 < p["PMIN"], gv0 - 0.1)),
+                     where, NAME, "initial gate", "moved to gv0 +/- 0.1")
+    d["P0"] = gv0
+    d["t2t1"] = np.where(p["T1"] > 0, p["T2"] / np.where(p["T1"] > 0, p["T1"], 1.0), 0.0)
     z = np.zeros_like(gv0)
-    return np.stack([z, gv0, gv0, gv0, gv0, gv0])
+    return ControlInit(np.stack([z, gv0, gv0, gv0, gv0, gv0]), Values(d))
 
 
-def pack(p):
-    """Coefficient rows (n, len(COEFS)) after :func:`init`."""
-    return _pack(p, COEFS)
+def pack(p, derived):
+    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
+    return _pack(p, derived, COEFS)
 
 
 @jit
 def _lag_chain(c, x):
     """Gate position (limited) and the outputs of the four turbine stages, one device."""
-    gv = clip(x[1], c[COEFS.PMIN], c[COEFS.PMAX])
+    gv = clip(x[1], c[COEFS.pmin], c[COEFS.pmax])
     x4 = lag_out(x[2], gv, c[COEFS.T4])
     x5 = lag_out(x[3], x4, c[COEFS.T5])
     x6 = lag_out(x[4], x5, c[COEFS.T6])
@@ -130,8 +129,8 @@ def derivatives(c, x, omega, dx):
         dx[0] = 0.0
     gv, x4, x5, x6, _ = _lag_chain(c, x)
     rate = clip((c[COEFS.P0] - y - gv) / c[COEFS.T3], c[COEFS.UC], c[COEFS.UO])
-    rate = np.minimum(rate, 0.0) if gv >= c[COEFS.PMAX] else rate     # non-windup: no opening
-    dx[1] = np.maximum(rate, 0.0) if gv <= c[COEFS.PMIN] else rate    # at PMAX, no closing at PMIN
+    rate = np.minimum(rate, 0.0) if gv >= c[COEFS.pmax] else rate     # non-windup: no opening
+    dx[1] = np.maximum(rate, 0.0) if gv <= c[COEFS.pmin] else rate    # at PMAX, no closing at PMIN
     dx[2] = lag_rate(x[2], gv, c[COEFS.T4])
     dx[3] = lag_rate(x[3], x4, c[COEFS.T5])
     dx[4] = lag_rate(x[4], x5, c[COEFS.T6])
