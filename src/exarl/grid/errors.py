@@ -4,7 +4,8 @@ Every error that comes from user input names its culprit: the file, the line and
 record for case data; the bus and the size of the mismatch for a power flow; the operating
 point for a scenario. Each derives from :class:`exarl.errors.ExarlError`, so the CLI
 reports it as one line and exit code 2, and from the built-in exception callers caught
-before (``ValueError``, ``KeyError``, ``RuntimeError``).
+before (``ValueError``, ``KeyError``, ``RuntimeError``). Like every ``ExarlError``, each
+can be made from its message alone (``type(err)(message)``: the CLI does so to add a note).
 """
 
 from __future__ import annotations
@@ -67,13 +68,14 @@ class PowerFlowError(GridError, RuntimeError):
     ----------
     max_mismatch : float
         Largest absolute power mismatch at the last iterate (pu on the case base).
-    bus : int
+    bus : int or None
         Bus number where it occurs.
-    iterations : int
+    iterations : int or None
         Iterations done.
     """
 
-    def __init__(self, message: str, *, max_mismatch: float, bus: int, iterations: int):
+    def __init__(self, message: str, *, max_mismatch: float = float("nan"), bus: int | None = None,
+                 iterations: int | None = None):
         self.max_mismatch = max_mismatch
         self.bus = bus
         self.iterations = iterations

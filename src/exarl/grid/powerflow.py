@@ -146,41 +146,14 @@ def solve_power_flow(case: Case, tol: float = 1e-10, max_iter: int = 30,
     >>> res.max_mismatch < 1e-10
     True
     """
-    nb = case.n_bus
     kind = case.bus_kind.copy()
-    gen = case.generators
-    gon = gen.status
     ybus = case.ybus_sparse()
-
-    # voltage set points of PV and slack buses: first in-service generator at the bus
-    v = np.ones(nb, complex) if flat_start else case.v0.astype(complex).copy()
-    if flat_start:
-        v[kind == SLACK] = np.exp(1j * np.angle(case.v0[kind == SLACK]))
-    vset = np.full(nb, np.nan)
-    for k in np.flatnonzero(gon)[::-1]:
-        vset[gen.bus[k]] = gen.v_set[k]
-    ctrl = (kind == PV) | (kind == SLACK)
-    v[ctrl] = vset[ctrl] * np.exp(1j * np.angle(v[ctrl]))
-
-    ld = case.loads
-    lon = ld.status.astype(float)
-    s_const = np.zeros(nb, complex)
-    np.add.at(s_const, ld.bus, (ld.p + 1j * ld.q) * lon)
-    i_part = np.zeros(nb, complex)
-    np.add.at(i_part, ld.bus, (ld.ip + 1j * ld.iq) * lon)
-    z_part = np.zeros(nb, complex)
-    np.add.at(z_part, ld.bus, (ld.g - 1j * ld.b) * lon)
-    s_gen_bus = np.zeros(nb, complex)  # scheduled generation (P everywhere, Q at PQ buses)
-    np.add.at(s_gen_bus, gen.bus[gon], gen.p[gon] + 1j * gen.q[gon])
-    q_fixed = np.zeros(nb)  # Q injections fixed by Q limits (PV -> PQ)
-
-    qmax_bus = np.zeros(nb)
-    qmin_bus = np.zeros(nb)
-    np.add.at(qmax_bus, gen.bus[gon], gen.q_max[gon])
-    np.add.at(qmin_bus, gen.bus[gon], gen.q_min[gon])
-
+    v = _initial_voltages(case, kind, flat_start)
+    s_const, i_part, z_part = _load_parts(case)
+    s_gen_bus, qmax_bus, qmin_bus = _generation_per_bus(case)
+    q_fixed = np.zeros(case.n_bus)  # Q injections fixed by Q limits (PV -> PQ)
     total_it = 0
-    limited = np.zeros(nb, dtype=bool)
+    limited = np.zeros(case.n_bus, dtype=bool)
     while True:
         pv = np.flatnonzero(kind == PV)
         pq = np.flatnonzero(kind == PQ)
@@ -190,19 +163,7 @@ def solve_power_flow(case: Case, tol: float = 1e-10, max_iter: int = 30,
         total_it += it
         norm = np.max(np.abs(g)) if g.size else 0.0
         if not (norm < tol):
-            fp = np.where(np.isin(np.arange(nb), np.concatenate([pv, pq])), np.abs(f.real), 0.0)
-            fq = np.where(np.isin(np.arange(nb), pq), np.abs(f.imag), 0.0)
-            fp = np.nan_to_num(fp, nan=np.inf)
-            fq = np.nan_to_num(fq, nan=np.inf)
-            worst_p, worst_q = int(np.argmax(fp)), int(np.argmax(fq))
-            if fp[worst_p] >= fq[worst_q]:
-                k, what, val = worst_p, "P", fp[worst_p]
-            else:
-                k, what, val = worst_q, "Q", fq[worst_q]
-            raise PowerFlowError(
-                f"power flow of case '{case.name}' did not converge in {it} iterations: "
-                f"largest mismatch {val:.3e} pu ({what}) at bus {int(case.bus_numbers[k])}",
-                max_mismatch=float(val), bus=int(case.bus_numbers[k]), iterations=total_it)
+            raise _not_converged(case, f, pv, pq, it, total_it)
         if not q_limits:
             break
         s_load = s_const + i_part * np.abs(v) + z_part * np.abs(v) ** 2
@@ -218,6 +179,79 @@ def solve_power_flow(case: Case, tol: float = 1e-10, max_iter: int = 30,
 
     s_load = s_const + i_part * np.abs(v) + z_part * np.abs(v) ** 2
     s_net = v * np.conj(ybus @ v) + s_load  # generation needed per bus
+    mm = float(np.max(np.abs(g))) if g.size else 0.0
+    return PowerFlowResult(v=v, s_gen=_generator_outputs(case, kind, limited, s_net), iterations=total_it,
+                           max_mismatch=mm, bus_kind=kind, s_load=s_load)
+
+
+def _initial_voltages(case: Case, kind: np.ndarray, flat_start: bool) -> np.ndarray:
+    """The first iterate (n_bus,): the case's solution or 1 pu, 0 rad (slack at its angle),
+    with PV and slack magnitudes at the set point of their first in-service generator."""
+    gen, gon = case.generators, case.generators.status
+    v = np.ones(case.n_bus, complex) if flat_start else case.v0.astype(complex).copy()
+    if flat_start:
+        v[kind == SLACK] = np.exp(1j * np.angle(case.v0[kind == SLACK]))
+    vset = np.full(case.n_bus, np.nan)
+    for k in np.flatnonzero(gon)[::-1]:
+        vset[gen.bus[k]] = gen.v_set[k]
+    ctrl = (kind == PV) | (kind == SLACK)
+    v[ctrl] = vset[ctrl] * np.exp(1j * np.angle(v[ctrl]))
+    return v
+
+
+def _load_parts(case: Case) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The in-service loads per bus (n_bus,) complex: constant power, constant current at
+    1 pu and constant admittance at 1 pu, ``S = s + i |V| + z |V|^2``."""
+    nb, ld = case.n_bus, case.loads
+    lon = ld.status.astype(float)
+    s_const = np.zeros(nb, complex)
+    np.add.at(s_const, ld.bus, (ld.p + 1j * ld.q) * lon)
+    i_part = np.zeros(nb, complex)
+    np.add.at(i_part, ld.bus, (ld.ip + 1j * ld.iq) * lon)
+    z_part = np.zeros(nb, complex)
+    np.add.at(z_part, ld.bus, (ld.g - 1j * ld.b) * lon)
+    return s_const, i_part, z_part
+
+
+def _generation_per_bus(case: Case) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The in-service generators per bus (n_bus,): scheduled P + jQ (the Q counts at PQ
+    buses only) and the sums of their Q limits."""
+    nb, gen = case.n_bus, case.generators
+    gon = gen.status
+    s_gen_bus = np.zeros(nb, complex)
+    np.add.at(s_gen_bus, gen.bus[gon], gen.p[gon] + 1j * gen.q[gon])
+    qmax_bus = np.zeros(nb)
+    qmin_bus = np.zeros(nb)
+    np.add.at(qmax_bus, gen.bus[gon], gen.q_max[gon])
+    np.add.at(qmin_bus, gen.bus[gon], gen.q_min[gon])
+    return s_gen_bus, qmax_bus, qmin_bus
+
+
+def _not_converged(case: Case, f: np.ndarray, pv: np.ndarray, pq: np.ndarray, it: int,
+                   total_it: int) -> PowerFlowError:
+    """The error naming the largest P or Q mismatch ``f`` (n_bus,) of the last iterate and its bus."""
+    nb = case.n_bus
+    fp = np.where(np.isin(np.arange(nb), np.concatenate([pv, pq])), np.abs(f.real), 0.0)
+    fq = np.where(np.isin(np.arange(nb), pq), np.abs(f.imag), 0.0)
+    fp = np.nan_to_num(fp, nan=np.inf)
+    fq = np.nan_to_num(fq, nan=np.inf)
+    worst_p, worst_q = int(np.argmax(fp)), int(np.argmax(fq))
+    if fp[worst_p] >= fq[worst_q]:
+        k, what, val = worst_p, "P", fp[worst_p]
+    else:
+        k, what, val = worst_q, "Q", fq[worst_q]
+    return PowerFlowError(
+        f"power flow of case '{case.name}' did not converge in {it} iterations: "
+        f"largest mismatch {val:.3e} pu ({what}) at bus {int(case.bus_numbers[k])}",
+        max_mismatch=float(val), bus=int(case.bus_numbers[k]), iterations=total_it)
+
+
+def _generator_outputs(case: Case, kind: np.ndarray, limited: np.ndarray, s_net: np.ndarray) -> np.ndarray:
+    """Each generator's P + jQ (n_gen,) from the generation ``s_net`` (n_bus,) each bus needs:
+    scheduled P except at the slack (split by scheduled share), Q split by Q range; a PQ
+    bus's generators (not switched by Q limits) at their scheduled P + jQ."""
+    gen = case.generators
+    gon = gen.status
     s_gen = np.zeros(len(gen), complex)
     for b in np.unique(gen.bus[gon]):
         ks = np.flatnonzero(gon & (gen.bus == b))
@@ -234,6 +268,4 @@ def solve_power_flow(case: Case, tol: float = 1e-10, max_iter: int = 30,
         rng = gen.q_max[ks] - gen.q_min[ks]
         w = rng if np.all(np.isfinite(rng)) and rng.sum() > 0 else np.ones(len(ks))
         s_gen[ks] = p_k + 1j * q_b * w / w.sum()
-    mm = float(np.max(np.abs(g))) if g.size else 0.0
-    return PowerFlowResult(v=v, s_gen=s_gen, iterations=total_it, max_mismatch=mm,
-                           bus_kind=kind, s_load=s_load)
+    return s_gen

@@ -197,11 +197,30 @@ def run_andes(case_raw: str | os.PathLike, dyr: str | os.PathLike | None, fault_
     andes.config_logger(stream_level=40)
     logging.getLogger("andes").setLevel(logging.WARNING)  # its per-step debug records cost ~5 %
     t0 = time.perf_counter()
+    fault = (int(fault_bus), float(fault_start), float(duration)) if faulted else None
+    ss = _andes_system(andes, raw_p, dyr_p, fault, xf, rf, psse_bases)
+    v_pf = np.array(ss.Bus.v.v, dtype=float)
+    a_pf = np.array(ss.Bus.a.v, dtype=float)
+    _run_tds(ss, raw_p, t_end, dt, fault_bus)
+    wall = time.perf_counter() - t0
+    out = {**_traces(ss), "v_pf": v_pf, "angle_pf": a_pf, "wall_time": np.asarray(wall)}
+    if use_cache:
+        cfile.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cfile.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **out)
+        os.replace(tmp, cfile)
+    return out
+
+
+def _andes_system(andes, raw_p: Path, dyr_p: Path | None, fault, xf: float, rf: float, psse_bases: bool):
+    """The system ``andes`` (the module) loads from the files, with the fault ``(bus, start,
+    duration)`` (or None), constant-impedance loads, the PSS/E machine bases if
+    ``psse_bases``, and its power flow solved (:class:`RuntimeError` if it does not converge)."""
     ss = andes.load(str(raw_p), addfile=str(dyr_p) if dyr_p else None, setup=False,
                     no_output=True, default_config=True)
-    if faulted:
-        ss.add("Fault", {"bus": int(fault_bus), "tf": float(fault_start),
-                         "tc": float(fault_start + duration), "xf": float(xf), "rf": float(rf)})
+    if fault is not None:
+        bus, start, duration = fault
+        ss.add("Fault", {"bus": bus, "tf": start, "tc": float(start + duration), "xf": float(xf), "rf": float(rf)})
     ss.setup()
     for name, value in (("p2p", 0.0), ("p2i", 0.0), ("p2z", 1.0), ("q2q", 0.0), ("q2i", 0.0), ("q2z", 1.0)):
         setattr(ss.PQ.config, name, value)
@@ -211,8 +230,12 @@ def run_andes(case_raw: str | os.PathLike, dyr: str | os.PathLike | None, fault_
     ss.PFlow.run()
     if not ss.PFlow.converged:
         raise RuntimeError(f"ANDES power flow of {raw_p.name} did not converge")
-    v_pf = np.array(ss.Bus.v.v, dtype=float)
-    a_pf = np.array(ss.Bus.a.v, dtype=float)
+    return ss
+
+
+def _run_tds(ss, raw_p: Path, t_end: float, dt: float, fault_bus) -> None:
+    """ANDES's time-domain simulation to ``t_end`` at the fixed step ``dt`` (:class:`RuntimeError`
+    if it stops early)."""
     tds = ss.TDS
     tds.config.tf = float(t_end)
     tds.config.tstep = float(dt)
@@ -224,11 +247,13 @@ def run_andes(case_raw: str | os.PathLike, dyr: str | os.PathLike | None, fault_
     if tds.busted or not np.isclose(ss.dae.t, t_end):
         raise RuntimeError(f"ANDES time-domain simulation of {raw_p.name} stopped at "
                            f"t = {float(ss.dae.t):.4f} s (fault at bus {fault_bus})")
-    wall = time.perf_counter() - t0
+
+
+def _traces(ss) -> dict:
+    """The time series of :func:`run_andes` (all but ``v_pf``, ``angle_pf``, ``wall_time``),
+    machines ordered by bus."""
     ts = ss.dae.ts
     t = np.asarray(ts.t, dtype=float)
-    V = np.asarray(ts.y[:, ss.Bus.v.a], dtype=float)
-    ang = np.asarray(ts.y[:, ss.Bus.a.a], dtype=float)
     gen_bus, delta, omega, tm, vf = [], [], [], [], []
     for name in _MACHINES:
         mdl = getattr(ss, name)
@@ -240,26 +265,18 @@ def run_andes(case_raw: str | os.PathLike, dyr: str | os.PathLike | None, fault_
         tm.append(ts.y[:, mdl.tm.a])
         vf.append(ts.y[:, mdl.vf.a] if name != "GENCLS" else np.full((len(t), mdl.n), np.nan))
     order = np.argsort(gen_bus, kind="stable")
-    out = {
+
+    def machines(parts):
+        return np.hstack(parts)[:, order] if parts else np.zeros((len(t), 0))
+
+    return {
         "t": t,
         "bus": np.asarray(ss.Bus.idx.v, dtype=np.int64),
-        "V": V,
-        "angle": ang,
+        "V": np.asarray(ts.y[:, ss.Bus.v.a], dtype=float),
+        "angle": np.asarray(ts.y[:, ss.Bus.a.a], dtype=float),
         "gen_bus": np.asarray(gen_bus, dtype=np.int64)[order],
-        "delta": np.hstack(delta)[:, order] if delta else np.zeros((len(t), 0)),
-        "omega": np.hstack(omega)[:, order] if omega else np.zeros((len(t), 0)),
-        "tm": np.hstack(tm)[:, order] if tm else np.zeros((len(t), 0)),
-        "vf": np.hstack(vf)[:, order] if vf else np.zeros((len(t), 0)),
-        "v_pf": v_pf,
-        "angle_pf": a_pf,
-        "wall_time": np.asarray(wall),
+        "delta": machines(delta), "omega": machines(omega), "tm": machines(tm), "vf": machines(vf),
     }
-    if use_cache:
-        cfile.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cfile.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, **out)
-        os.replace(tmp, cfile)
-    return out
 
 
 def _run_one(kw: dict) -> dict:
