@@ -30,7 +30,7 @@ import numpy as np
 import exarl
 
 RESULTS = Path(__file__).parent / "results"
-N_DIRECTIONS, EPISODE_STEPS = 4, 200
+N_DIRECTIONS = 4
 
 
 def plain_loop(episodes: int) -> tuple[int, float, float]:

@@ -52,6 +52,26 @@ def test_cartpole_discrete_trains(tmp_path, cli_env):
     assert mean >= 475  # CartPole-v1 is solved at 475
 
 
+def test_render_writes_an_animated_gif_and_a_png_strip(tmp_path, cli_env):
+    from PIL import Image
+
+    out = tmp_path / "ll"
+    res = run(["train", "--env", "LunarLanderContinuous-v3", "--set", "policy.kind=linear", "--iterations", "1",
+               "--set", "env.max_episode_steps=40", "--set", "train.eval_every=0", "--out", str(out), "--quiet"],
+              cli_env)
+    assert res.returncode == 0, res.stderr
+    gif = run(["render", str(out)], cli_env)
+    assert gif.returncode == 0, gif.stderr
+    assert "1 episode: return" in gif.stdout and "40 steps" in gif.stdout and "41 frames" in gif.stdout
+    with Image.open(out / "episode.gif") as im:
+        assert im.format == "GIF" and im.n_frames == 41 and im.info["duration"] == 20  # LunarLander: 50 fps
+    png = run(["render", str(out / "policy.npz"), "--episodes", "2", "--seed", "3", "--out", str(tmp_path / "s.png")],
+              cli_env)
+    assert png.returncode == 0, png.stderr
+    with Image.open(tmp_path / "s.png") as im:
+        assert im.format == "PNG" and im.width > 8 * im.height  # eight frames side by side
+
+
 def test_ctrl_c_checkpoints_and_resume_finishes_like_uninterrupted(tmp_path, cli_env):
     args = ["--set", "env.max_episode_steps=100", "--set", "train.checkpoint_every=1000", "--seed", "2", "--quiet"]
     full = tmp_path / "full"

@@ -15,10 +15,10 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pytest
@@ -176,6 +176,8 @@ for key in FLOAT_KEYS:
         case(f"set-{key}={value}", train("--set", f"{key}={value}"), key)
 for key in ("agent.step_size", "agent.noise", "agent.decay", "train.task_timeout_s"):
     case(f"set-{key}=-1", train("--set", f"{key}=-1.0"), key)
+case("set-agent.kind=cma", train("--set", 'agent.kind="cma"'), "agent.kind = 'cma' must be one of ars, es")
+case("set-agent.kind=3", train("--set", "agent.kind=3"), "agent.kind")
 case("set-policy.hidden=[0]", train("--set", "policy.hidden=[0]"), "policy.hidden")
 case("set-policy.hidden=[-3]", train("--set", "policy.hidden=[-3]"), "policy.hidden")
 case("set-policy.hidden=[]", train("--set", "policy.hidden=[]"), "policy.hidden")
@@ -475,6 +477,37 @@ scaling_case("short-row", "workflow,ranks,speedup,kind\nsync,2\n", "s.csv")
 scaling_case("out-proc", "workflow,ranks,speedup,kind\nsync,2,1.9,measured\n", "/proc/x.png", "--out", "/proc/x.png")
 case("plot-scaling-with-run", lambda w, fx: (write("s.csv", "workflow,ranks,speedup,kind\n")(w),
                                              ["plot", "run", "--scaling", "s.csv"])[1], "--scaling")
+
+
+# render: bad runs, envs that draw no frames, arguments
+def render_case(id: str, damage: Callable[[Path, dict], None] | None, needle: str = "", *extra: str,
+                name: str = "pend", grid: bool = False) -> None:
+    def setup(w, fx):
+        run = copy_run(w, fx, name)
+        if damage:
+            damage(run, fx)
+        return ["render", "run", *extra]
+    case(f"render-{id}", setup, needle, grid=grid)
+
+
+case("render-missing", ["render", "no/such/run"], "policy file not found")
+case("render-nothing", ["render"], "RUN")
+case("render-garbage-file", lambda w, fx: (write("p.npz", GARBAGE)(w), ["render", "p.npz"])[1], "p.npz")
+render_case("truncated-policy", lambda run, fx: os.truncate(run / "policy.npz", 100), "policy.npz")
+render_case("grid-env", None, "draws no frames", name="grid", grid=True)
+render_case("env-without-render-mode",
+            _rewrite_policy(meta=_meta(lambda m: m["env"].update(id="tests.helpers:FlakyEnv"))), "render_mode")
+render_case("unknown-env", _rewrite_policy(meta=_meta(lambda m: m["env"].update(id="Nope-v0"))), "Nope-v0")
+render_case("episodes-zero", None, "--episodes", "--episodes", "0")
+render_case("episodes-huge", None, "--episodes", "--episodes", str(10**30))
+render_case("episodes-float", None, "--episodes", "--episodes", "1.5")
+render_case("seed-negative", None, "--seed", "--seed", "-1")
+render_case("out-bad-format", None, "x.jpg", "--out", "x.jpg")
+render_case("out-no-suffix", None, "movie", "--out", "movie")
+render_case("out-a-directory", None, "run", "--out", "run")
+render_case("out-under-missing-dir", None, "no/such", "--out", "no/such/x.gif")
+render_case("out-empty", None, "--out", "--out", "")
+render_case("out-proc", None, "/proc/x.gif", "--out", "/proc/x.gif")
 
 
 # -- the test ---------------------------------------------------------------------------------

@@ -146,7 +146,8 @@ def test_tasks_and_lookahead():
     cand = Candidates(1, 4, np.zeros(3), 0.1, ObsNormalizer.identity(2), 2, 1, 0.0)
     later = cand.advance(2)
     assert later.iteration == 6 and later.theta is cand.theta
-    assert later.episode_seeds([0], 0) == Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0).episode_seeds([0], 0)
+    same_iteration = Candidates(1, 6, np.ones(3), 0.3, cand.normalizer, 2, 1, 0.0)
+    assert later.episode_seeds([0], 0) == same_iteration.episode_seeds([0], 0)
 
 
 def test_task_size_grows_only_while_tasks_are_too_cheap():
@@ -167,8 +168,25 @@ def test_task_size_grows_only_while_tasks_are_too_cheap():
     assert paired.size == 6 and paired.largest == 6
 
 
+def test_launch_and_the_workflows_import_neither_the_actor_nor_an_agent():
+    """Workflows move buffers: only ``workflows.mpi`` (which builds the actor on each rank) imports
+    the actor, gymnasium or the agents. (``exarl/__init__`` imports the API eagerly, so the
+    package is stubbed here to see the modules' own imports.)"""
+    code = ("import sys, types\n"
+            f"pkg = types.ModuleType('exarl'); pkg.__path__ = [{str(Path(exarl.__file__).parent)!r}]\n"
+            "sys.modules['exarl'] = pkg\n"
+            "import exarl.launch, exarl.workflows, exarl.workflows.tasks, exarl.workflows.sync, "
+            "exarl.workflows.dynamic, exarl.workflows.async_, exarl.workflows.rma\n"
+            "print(sorted(m for m in sys.modules if m in ('gymnasium', 'exarl.actor', 'exarl.envs') "
+            "or m.startswith('exarl.agents')))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
 def test_strip_procs():
-    assert strip_procs(["train", "-n", "4", "--procs=2", "-n3", "--procs", "5", "--out", "x"]) == ["train", "--out", "x"]
+    argv = ["train", "-n", "4", "--procs=2", "-n3", "--procs", "5", "--out", "x"]
+    assert strip_procs(argv) == ["train", "--out", "x"]
 
 
 @pytest.mark.parametrize("workflow,procs,ppe,needle", [
@@ -333,7 +351,7 @@ def test_failing_actor_stops_the_run_naming_rank_and_task(tmp_path, cli_env, wor
     res = exarl_cli(["train", *args, "--out", str(tmp_path / "r"), "-n", "3", "--workflow", workflow], cli_env,
                     timeout=60)
     assert res.returncode == 1, res.stderr
-    line = next(l for l in res.stderr.splitlines() if l.startswith("exarl: error:"))
+    line = next(text for text in res.stderr.splitlines() if text.startswith("exarl: error:"))
     assert needle in line and "candidates" in line and "--resume" in line
     state = RunDir(tmp_path / "r").latest_checkpoint().state
     assert 0 < state.iteration < 50 and np.isfinite(state.theta).all()
@@ -346,7 +364,7 @@ def test_actor_killed_outright_ends_the_job(tmp_path, cli_env):
     res = exarl_cli(["train", *args, "--out", str(tmp_path / "r"), "-n", "3", "--workflow", "async"], cli_env,
                     timeout=60)
     assert res.returncode not in (0, 1, 2, 130)
-    line = next(l for l in res.stderr.splitlines() if l.startswith("exarl: error:"))
+    line = next(text for text in res.stderr.splitlines() if text.startswith("exarl: error:"))
     assert "rank 1 (actor, pid" in line and "iteration" in line and "candidates" in line, line
     assert f"--resume {tmp_path / 'r'}" in line
 

@@ -80,12 +80,13 @@ class Actor:
             seeds = np.array([spec.episode_seeds(idx, e) for e in range(n_ep)]).T.reshape(-1)
             out = run_episodes(self.pool, net, self.head, spec.normalizer, seeds.tolist(), spec.reward_shift)
             env_s += out.env_s
-            rows = lambda a: a[:n * n_ep].reshape(n, n_ep, *a.shape[1:])  # noqa: E731
+            ret, stp, osum, osq = (a[:n * n_ep].reshape(n, n_ep, *a.shape[1:])  # (candidate, episode, ...)
+                                   for a in (out.returns, out.steps, out.obs_sum, out.obs_sq))
             for e in range(n_ep):  # summed in episode order: the same bits however rows are pooled
-                returns[chunk] += rows(out.returns)[:, e] / n_ep
-                steps[chunk] += rows(out.steps)[:, e]
-                obs_sum[chunk] += rows(out.obs_sum)[:, e]
-                obs_sq[chunk] += rows(out.obs_sq)[:, e]
+                returns[chunk] += ret[:, e] / n_ep
+                steps[chunk] += stp[:, e]
+                obs_sum[chunk] += osum[:, e]
+                obs_sq[chunk] += osq[:, e]
         return Partial(indices, returns, steps, obs_sum, obs_sq, env_s)
 
     def _fit(self, n: int) -> None:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,8 @@ class LoadedPolicy:
         try:
             self.head = ActionHead.from_spec(self.meta["action"])
         except (KeyError, TypeError, ValueError) as err:
-            raise RunDirError(f"{name}: corrupt metadata: action {cut(repr(self.meta['action']), 60)} ({err!r})") from None
+            action = cut(repr(self.meta["action"]), 60)
+            raise RunDirError(f"{name}: corrupt metadata: action {action} ({err!r})") from None
         try:
             self.policy = make_policy(kind, self.meta["obs_dim"], self.head.out_dim, **spec)
         except (KeyError, TypeError, ValueError) as err:

@@ -1,4 +1,4 @@
-"""The ``exarl`` command: train, evaluate, plot, envs.
+"""The ``exarl`` command: train, evaluate, plot, render, envs.
 
 Exit codes: 0 success, 2 bad input (one line, no traceback), 130 interrupted (a checkpoint is
 written first), 1 anything else.
@@ -61,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="env_set",
                           help="with --cases: override an env argument, e.g. --set hard_limit_s=4 (repeatable)")
     evaluate.add_argument("--no-search", action="store_true",
-                          help="with --cases: leave out the best open-loop schedule (a search of ~500 episodes per case)")
+                          help="with --cases: leave out the best open-loop schedule "
+                               "(a search of ~500 episodes per case)")
 
     plot = sub.add_parser("plot", help="learning curve(s) to PNG; --recovery / --scaling for the IEEE 39-bus figures")
     plot.add_argument("runs", nargs="*", help="run directories (several share one figure)")
@@ -69,8 +70,15 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--band", action="store_true",
                       help="group the runs by config (seed aside): mean and min-max band of the evaluation return")
     plot.add_argument("--recovery", metavar="BUS:SECONDS",
-                      help="IEEE 39-bus run: bus voltages after that fault for the policy and the baselines (paper Fig. 3b)")
+                      help="IEEE 39-bus run: bus voltages after that fault for the policy and the baselines "
+                           "(paper Fig. 3b)")
     plot.add_argument("--scaling", metavar="CSV", help="speed-up vs ranks from a CSV (workflow, ranks, speedup, kind)")
+
+    render = sub.add_parser("render", help="episodes of a trained policy as an animated GIF (or a PNG strip of frames)")
+    render.add_argument("policy", metavar="RUN", help="run directory or policy.npz")
+    render.add_argument("--episodes", type=int, default=1, help="episodes, one after the other (default 1)")
+    render.add_argument("--seed", type=int, default=0, help="episode e starts as in exarl evaluate --seed")
+    render.add_argument("--out", help="a .gif (animation) or .png (strip of frames); default RUN_DIR/episode.gif")
 
     sub.add_parser("envs", help="list the environments exarl knows")
     return parser
@@ -86,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     speak = not in_mpi or _world_rank() == 0  # only rank 0 prints
     say = _last_words if in_mpi else lambda line: print(line, file=sys.stderr)
     try:
-        code = {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "envs": cmd_envs}[args.command](args)
+        commands = {"train": cmd_train, "evaluate": cmd_evaluate, "plot": cmd_plot, "render": cmd_render,
+                    "envs": cmd_envs}
+        code = commands[args.command](args)
     except WorkerError as err:
         say(f"exarl: error: {err}")
         code = EXIT_FAIL
@@ -220,7 +230,8 @@ def cmd_train(args) -> int:
                 from exarl.workflows.comm import WorkerError
 
                 if isinstance(err, WorkerError):
-                    raise WorkerError(f"{err}; checkpoint kept: continue with exarl train --resume {run_dir.path}")
+                    raise WorkerError(f"{err}; checkpoint kept: continue with exarl train --resume {run_dir.path}") \
+                        from None
                 if isinstance(err, ExarlError) and not resume and not run_dir.checkpoints():
                     gone = run_dir.discard()  # failed before its first checkpoint: nothing worth keeping
                     what = f"{run_dir.path} removed" if gone else f"the files it wrote in {run_dir.path} removed"
@@ -422,6 +433,49 @@ def _check_scaling_table(path: str) -> None:
         if not good:
             raise ConfigError(f"--scaling {name}:{line}: ranks {cut(repr(ranks), 30)} must be an integer >= 1 "
                               f"and speedup {cut(repr(speedup), 30)} a finite number > 0")
+
+
+MAX_RENDER_EPISODES = 100
+
+
+def cmd_render(args) -> int:
+    from exarl.api import LoadedPolicy
+    from exarl.errors import ConfigError
+    from exarl.render import FORMATS, render_policy
+
+    if not 1 <= args.episodes <= MAX_RENDER_EPISODES:
+        raise ConfigError(f"--episodes {cut(args.episodes)}: must be in [1, {MAX_RENDER_EPISODES}]")
+    if not 0 <= args.seed < 2**63:
+        raise ConfigError(f"--seed {cut(args.seed)}: must be in [0, 2**63)")
+    policy = LoadedPolicy(args.policy)  # a bad run or policy file is named first
+    path = Path(args.policy)
+    out = args.out if args.out is not None else (
+        path / "episode.gif" if path.is_dir() else path.with_suffix(".gif"))
+    out = _figure_out(out, FORMATS, "a .gif (animation) or .png (strip of frames)")
+    film = _drawn(lambda: render_policy(policy, args.policy, out, args.episodes, args.seed), out)
+    returns = ", ".join(f"{r:.2f}" for r in film.returns)
+    print(f"{out} ({len(film.returns)} episode{'s' if len(film.returns) > 1 else ''}: return {returns}, "
+          f"{sum(film.steps)} steps, {len(film.frames)} frames)")
+    return EXIT_OK
+
+
+def _figure_out(path: str | Path, suffixes: tuple[str, ...], what: str) -> Path:
+    """``path`` if a file of one of ``suffixes`` can be written there (its directory exists, it is
+    no directory); ConfigError naming it otherwise."""
+    from exarl.errors import ConfigError
+
+    out = Path(path)
+    name = cut(out)
+    if str(path).strip() == "":
+        raise ConfigError("--out '': name the file")
+    if out.is_dir():
+        raise ConfigError(f"--out {name}: is a directory (name the file)")
+    if out.suffix.lower() not in suffixes:
+        raise ConfigError(f"--out {name}: must be {what}")
+    parent = out.absolute().parent
+    if not parent.is_dir():
+        raise ConfigError(f"--out {name}: no directory {cut(parent)}")
+    return out
 
 
 def cmd_envs(args) -> int:

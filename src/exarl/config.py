@@ -19,7 +19,6 @@ from typing import Any
 
 from exarl.errors import ConfigError, cut, shown
 
-
 INITS = ("zero", "random", "random-output0")
 
 INT64 = 2**63
@@ -310,7 +309,8 @@ def _resolve_key(key: str) -> tuple[str, str]:
     if "." in key:
         section, name = key.split(".", 1)
         if section not in SECTIONS:
-            raise ConfigError(f"unknown config section '{cut(section, 40)}' in '{cut(key)}'{_suggest(section, SECTIONS)}")
+            raise ConfigError(f"unknown config section '{cut(section, 40)}' in '{cut(key)}'"
+                              f"{_suggest(section, SECTIONS)}")
         if name not in _fields(section):
             raise ConfigError(f"unknown config key '{cut(key)}'{_suggest(name, _fields(section))}")
         return section, name
@@ -320,7 +320,8 @@ def _resolve_key(key: str) -> tuple[str, str]:
     every = [f"{s}.{n}" for s in SECTIONS for n in _fields(s)]
     if owners:
         raise ConfigError(f"config key '{key}' is ambiguous: use one of {', '.join(f'{s}.{key}' for s in owners)}")
-    raise ConfigError(f"unknown config key '{cut(key)}'{_suggest(key, every + [n for s in SECTIONS for n in _fields(s)])}")
+    bare = [n for s in SECTIONS for n in _fields(s)]
+    raise ConfigError(f"unknown config key '{cut(key)}'{_suggest(key, every + bare)}")
 
 
 def _parse_value(text: str) -> Any:

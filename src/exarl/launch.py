@@ -25,7 +25,6 @@ from exarl.errors import ConfigError
 from exarl.workflows import beacon
 from exarl.workflows.comm import check_launch
 
-
 KNOWN_CODES = (0, 1, 2, 130)
 """Exit codes exarl itself returns (see exarl.cli)."""
 
@@ -49,7 +48,8 @@ def mpiexec_command(procs: int) -> list[str]:
     """The launcher command line prefix; ConfigError naming what is missing."""
     if importlib.util.find_spec("mpi4py") is None:
         raise ConfigError(f"-n {procs} needs MPI, but mpi4py is not installed: pip install 'exarl[mpi]' "
-                          "(or, on a cluster, mpi4py built against the site's MPI; see README.md, 'Parallel training with MPI')")
+                          "(or, on a cluster, mpi4py built against the site's MPI; "
+                          "see README.md, 'Parallel training with MPI')")
     launcher = os.environ.get("EXARL_MPIEXEC") or shutil.which("mpiexec")
     if not launcher:
         raise ConfigError(f"-n {procs} needs MPI, but no mpiexec was found on PATH (set EXARL_MPIEXEC, or "

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+
 @dataclass(frozen=True)
 class Layout:
     """Named blocks of the flat parameter vector: name -> (start, shape)."""

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -14,7 +14,7 @@ from exarl._version import __version__
 from exarl.actor import Actor, build_policy, probe_spaces
 from exarl.agents import SearchState, make_agent
 from exarl.config import Config
-from exarl.jobs import EvalSpec
+from exarl.jobs import Agent, EvalSpec
 from exarl.runs import Checkpoint, RunDir
 from exarl.threads import pin_blas_threads
 from exarl.workflows.base import Workflow
@@ -49,7 +49,7 @@ class Trainer:
         self.config = config
         pin_blas_threads(config.train.blas_threads)
         self.policy, self.head = build_policy(config, *probe_spaces(config.env))
-        self.agent = make_agent(config, self.policy.n_params)
+        self.agent: Agent = make_agent(config, self.policy.n_params)
         if workflow is None:
             workflow = LocalSync(Actor(config, config.train.batch or self.agent.size))
         self.workflow = workflow

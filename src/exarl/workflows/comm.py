@@ -64,8 +64,8 @@ def check_launch(config: Config, procs: int) -> None:
     if procs < 1:
         raise ConfigError(f"-n {procs}: the number of MPI ranks must be >= 1")
     if t.workflow in ("async", "rma") and procs < 2:
-        raise ConfigError(f"train.workflow = {t.workflow!r} needs >= 2 MPI ranks (a learner and an actor), got {procs}: "
-                          "use -n 2 or more, or --workflow sync")
+        raise ConfigError(f"train.workflow = {t.workflow!r} needs >= 2 MPI ranks (a learner and an actor), "
+                          f"got {procs}: use -n 2 or more, or --workflow sync")
     actor_ranks = procs if t.workflow == "sync" else procs - 1
     if actor_ranks % t.procs_per_env:
         raise ConfigError(f"train.procs_per_env = {t.procs_per_env} does not divide the {actor_ranks} actor ranks "

@@ -42,7 +42,7 @@ class _Windows:
         from mpi4py import MPI
 
         self.MPI, self.comm, self.codec = MPI, leaders, codec
-        self.R, self.T, self.N = slots, max_tasks, max_rows
+        self.R, self.T = slots, max_tasks
         n_ranks = leaders.Get_size()
         root = leaders.Get_rank() == 0
         # ctrl: [posted, stop] + claim[R] + done[R] + claims[n_ranks, 2]
@@ -67,7 +67,6 @@ class _Windows:
         leaders.Barrier()
         for win in self.win.values():
             win.Lock_all()
-        self._one = np.ones(1, dtype=np.int64)
         self._val = np.zeros(1, dtype=np.int64)
         self._res = np.zeros(1, dtype=np.int64)
 

@@ -22,8 +22,20 @@ from exarl.jobs import EvalSpec, JobSpec, Partial, Results, combine
 from exarl.workflows.base import blocks
 from exarl.workflows.bell import Bell, ring
 from exarl.workflows.comm import Backoff, WorkerError, wait, wait_all
-from exarl.workflows.tasks import (ERROR, ERROR_ROOM, EVAL, RES_HEAD, STOP, TRAIN, Codec, Report, Runner, TimingBook,
-                                   describe_exception, describe_task)
+from exarl.workflows.tasks import (
+    ERROR,
+    ERROR_ROOM,
+    EVAL,
+    RES_HEAD,
+    STOP,
+    TRAIN,
+    Codec,
+    Report,
+    Runner,
+    TimingBook,
+    describe_exception,
+    describe_task,
+)
 
 if TYPE_CHECKING:
     from exarl.actor import Actor
