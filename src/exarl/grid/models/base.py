@@ -68,7 +68,7 @@ def jit(fn):
 
 
 def jit_inline(fn):
-    """:func:`jit`, inlined into its callers by numba: for the small family dispatch
+    """:func:`jit`, inlined into its callers by numba: for the small dispatch
     functions, so that the kernel calls a model's equations directly (a call passes every
     array as a flattened struct; halving the calls saves 15 % of a step)."""
     return numba.njit(error_model="numpy", _nrt=False, inline="always")(fn)
