@@ -158,6 +158,9 @@ class Simulator:
         self.motor_bus = case.loads.bus[self.layout.motor_load]
         self.motor_numbers = case.bus_numbers[self.motor_bus]
         self.n_motor = len(self.motor_bus)
+        # each motor block's slice of the motor axis and the columns of MOTOR_OBSERVED in its discrete variables
+        self._motor_observed = [(sl, [getattr(b.model.DISC, key) for key in MOTOR_OBSERVED])
+                                for b, sl in self.layout.motor_slices()]
         self.n_x = self.layout.n_x
 
     def _set_default(self, default: OperatingSetup) -> None:
@@ -421,8 +424,8 @@ class Simulator:
         motor = {}
         if self.n_motor:
             d = self._batch.d
-            disc = np.concatenate([d[:, sl][:, :, [getattr(b.model.DISC, key) for key in MOTOR_OBSERVED]]
-                                   for b, sl in self.layout.motor_slices()], axis=1)      # (B, n_motor, 5), a copy
+            disc = np.concatenate([d[:, sl][:, :, cols] for sl, cols in self._motor_observed],
+                                  axis=1)                                           # (B, n_motor, 5), a copy
             motor = {key: disc[:, :, i] for i, key in enumerate(MOTOR_OBSERVED)}
             self._batch.online[...] = self.online.T
             s = np.zeros((self.B, self.n_motor), complex)
