@@ -14,6 +14,8 @@ Targets: exarl >= 1.0 x plain and >= 10 x sb3.   Run: ``python benchmarks/throug
 (sb3 needs ``pip install -e '.[bench]'``; ``--no-sb3`` leaves it out). Writes
 benchmarks/results/throughput.{csv,md}. Wall-clock steps/s are the result; process CPU seconds
 are recorded beside them (less sensitive to other jobs on the machine) as a check.
+``--split`` instead prints where an env step's time goes inside both loops (the profile behind
+the numbers: ``perf_counter`` around each part, the exarl side a copy of ``run_episodes``' loop).
 """
 
 from __future__ import annotations
@@ -76,6 +78,85 @@ def sb3_ars(steps: int) -> tuple[int, float, float]:
     return model.num_timesteps, time.perf_counter() - wall, time.process_time() - cpu
 
 
+def cost_split(rounds: int = 7) -> dict[str, dict[str, float]]:
+    """Microseconds per env step of each part of the plain loop and of exarl's rollout loop (8 copies,
+    one batched forward per step), medians over ``rounds``: where the two loops differ."""
+    from exarl.config import EnvConfig
+    from exarl.envs import make_pool
+    from exarl.normalizer import ObsNormalizer
+    from exarl.policies import ActionHead, make_policy
+    from exarl.rollout import _Trace
+
+    clock = time.perf_counter
+
+    def plain(episodes: int = 200) -> dict[str, float]:
+        env = gym.make("Pendulum-v1")
+        rng = np.random.default_rng(0)
+        w1, b1, w2 = rng.normal(0, 0.1, (16, 3)), np.zeros(16), rng.normal(0, 0.1, (1, 16))
+        acc, steps = {"env step": 0.0, "policy": 0.0, "reset": 0.0}, 0
+        for episode in range(episodes):
+            t0 = clock()
+            obs, _ = env.reset(seed=episode)
+            acc["reset"] += clock() - t0
+            done = False
+            while not done:
+                t0 = clock()
+                action = w2 @ np.tanh(w1 @ obs + b1)
+                t1 = clock()
+                obs, _, terminated, truncated, _ = env.step(action)
+                acc["policy"] += t1 - t0
+                acc["env step"] += clock() - t1
+                done, steps = terminated or truncated, steps + 1
+        return {k: v / steps * 1e6 for k, v in acc.items()}
+
+    k = 2 * N_DIRECTIONS
+    pool = make_pool(EnvConfig("Pendulum-v1"), k)
+    head, policy = ActionHead(pool.action_space), make_policy("mlp", 3, 1, [16])
+    normalize = ObsNormalizer(np.array([0.1, 0.2, 0.3]), np.array([1.1, 0.9, 0.5]))
+    rng = np.random.default_rng(0)
+
+    def exarl_loop(batches: int = 25) -> dict[str, float]:
+        parts = ("pool step (8 envs)", "normalize + forward", "action head", "trace", "mask", "reset", "reduce")
+        acc, steps = dict.fromkeys(parts, 0.0), 0
+        for b in range(batches):
+            net = policy.bind(rng.normal(0, 0.1, (k, policy.n_params)))
+            t0 = clock()
+            obs = pool.reset(list(range(k * b, k * b + k)))
+            net.reset()
+            trace, active, normalized = _Trace(k, 3), np.ones(k, dtype=bool), np.empty((k, 3))
+            acc["reset"] += clock() - t0
+            while True:
+                t0 = clock()
+                t = trace.next()
+                trace.obs[t], trace.active[t] = obs, active
+                t1 = clock()
+                x = net(normalize(obs, out=normalized))
+                t2 = clock()
+                actions = head(x)
+                t3 = clock()
+                obs, reward, done = pool.step(actions, active)
+                t4 = clock()
+                trace.rewards[t] = reward
+                active = np.greater(active, done)
+                stop = not np.count_nonzero(active)
+                t5 = clock()
+                for part, dt in zip(parts, (t4 - t3, t2 - t1, t3 - t2, t1 - t0, t5 - t4)):
+                    acc[part] += dt
+                if stop:
+                    break
+            t0 = clock()
+            steps += int(trace.result(0.0).steps.sum())
+            acc["reduce"] += clock() - t0
+        return {part: v / steps * 1e6 for part, v in acc.items()}
+
+    plain(5), exarl_loop(2)
+    runs = {"plain": [], "exarl": []}
+    for _ in range(rounds):
+        runs["plain"].append(plain())
+        runs["exarl"].append(exarl_loop())
+    return {name: {part: statistics.median(r[part] for r in rows) for part in rows[0]} for name, rows in runs.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--iterations", type=int, default=100,
@@ -83,7 +164,13 @@ def main() -> None:
     parser.add_argument("--sb3-steps", type=int, default=32_000, help="env steps for sb3 per round (it is slow)")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--no-sb3", action="store_true", help="leave sb3-contrib out (not installed)")
+    parser.add_argument("--split", action="store_true", help="print where an env step's time goes, then stop")
     args = parser.parse_args()
+    if args.split:
+        for name, parts in cost_split().items():
+            print(f"{name}: " + ", ".join(f"{part} {us:.2f}" for part, us in parts.items())
+                  + f"; total {sum(parts.values()):.2f} us per env step")
+        return
     episodes = args.iterations * 2 * N_DIRECTIONS
     contenders = {"plain": lambda: plain_loop(episodes), "exarl": lambda: exarl_train(args.iterations)}
     if not args.no_sb3:

@@ -63,3 +63,26 @@ def test_an_actor_pool_grows_with_its_tasks_and_gives_the_same_results():
     ref = fixed.run(candidates, range(7))
     np.testing.assert_array_equal(np.concatenate([small.returns, big.returns]), ref.returns)
     np.testing.assert_array_equal(np.concatenate([small.obs_sq, big.obs_sq]), ref.obs_sq)
+
+
+
+@pytest.mark.parametrize("env", [EnvConfig("Pendulum-v1"), EnvConfig("Pendulum-v1", max_episode_steps=7),
+                                 EnvConfig("CartPole-v1"),
+                                 EnvConfig("tests.helpers:JitterEnv", {"max_ms": 0.0}, max_episode_steps=5)])
+def test_a_pool_copy_steps_as_a_plain_env(env):
+    """Past its first episode a copy is stepped without Gymnasium's bookkeeping wrappers (the pool
+    counts its time limit): three episodes' transitions equal those of a separately made env."""
+    pool, plain = make_pool(env, 2), make_pool(env, 1).envs[0]
+    for episode in range(3):
+        obs = pool.reset([episode, 10 + episode])[1].copy()
+        expected = plain.reset(seed=10 + episode)[0]
+        done, steps, active = False, 0, np.array([True, True])
+        while not done:
+            np.testing.assert_array_equal(obs, expected)
+            actions = np.array([pool.action_space.sample() for _ in range(2)])
+            out, reward, finished = pool.step(actions, active)
+            expected, r, terminated, truncated, _ = plain.step(actions[1])
+            obs, done, steps = out[1].copy(), bool(finished[1]), steps + 1
+            active = active & ~finished
+            assert (reward[1], done) == (r, terminated or truncated)
+        assert env.max_episode_steps == 0 or steps <= env.max_episode_steps

@@ -53,16 +53,17 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
     trace = _Trace(k, obs.shape[1])
     active = np.arange(k) < n
     normalized = np.empty(obs.shape)
-    step = pool.step
+    step, count = pool.step, np.count_nonzero
     while True:
-        trace.record(obs, active)
+        t = trace.next()
+        trace.obs[t], trace.active[t] = obs, active
         actions = head(net(normalize(obs, out=normalized)))
         t0 = clock()
         obs, reward, done = step(actions, active)
         env_s += clock() - t0
-        trace.reward(reward)
+        trace.rewards[t] = reward
         active = np.greater(active, done)  # active and not done
-        if not np.count_nonzero(active):
+        if not count(active):
             break
     result = trace.result(reward_shift)
     result.env_s = env_s
@@ -75,19 +76,19 @@ class _Trace:
     def __init__(self, k: int, dim: int, capacity: int = 256):
         self.t = 0
         self.obs = np.empty((capacity, k, dim))
+        """(capacity, K, d) observation before step t."""
         self.rewards = np.empty((capacity, k))
+        """(capacity, K) reward of step t."""
         self.active = np.empty((capacity, k), dtype=bool)
+        """(capacity, K) whether copy i took step t."""
 
-    def record(self, obs: np.ndarray, active: np.ndarray) -> None:
+    def next(self) -> int:
+        """The index of the next step's rows (the buffers double when full)."""
         if self.t == len(self.active):
             self.obs, self.rewards, self.active = (
                 np.concatenate([a, np.empty_like(a)]) for a in (self.obs, self.rewards, self.active))
-        self.obs[self.t] = obs
-        self.active[self.t] = active
-
-    def reward(self, reward: np.ndarray) -> None:
-        self.rewards[self.t] = reward
         self.t += 1
+        return self.t - 1
 
     def result(self, reward_shift: float) -> EpisodeBatch:
         """Per-candidate sums over time, accumulated strictly in time order (a cumulative sum:

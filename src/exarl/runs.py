@@ -76,6 +76,22 @@ class RunDir:
         self.path = Path(path)
         self._made: list[Path] = []  # what create() made, for discard()
         self._made_files: list[Path] = []
+        self._appending: dict[Path, io.TextIOBase] = {}  # metrics.csv / timing.csv, open while a run appends
+
+    def _append(self, path: Path, text: str) -> None:
+        """Append ``text`` to ``path`` and flush (a kill loses nothing written). The file stays open
+        between calls (one write per iteration, not an open and a close) until :meth:`close`."""
+        f = self._appending.get(path)
+        if f is None or f.closed:
+            f = self._appending[path] = open(path, "a")
+        f.write(text)
+        f.flush()
+
+    def close(self) -> None:
+        """Close the files kept open for appending (before they are rewritten, or at the end of a run)."""
+        for f in self._appending.values():
+            f.close()
+        self._appending = {}
 
     @property
     def metrics_path(self) -> Path:
@@ -151,6 +167,7 @@ class RunDir:
         """Remove what :meth:`create` made (a run that failed before its first checkpoint):
         its own files, then the directories it made if they are empty; whether the run
         directory itself is gone."""
+        self.close()
         for path in self._made_files + [self.path / ".config.toml.tmp", self.path / ".metrics.csv.tmp"]:
             if path.is_file():
                 path.unlink()
@@ -187,18 +204,15 @@ class RunDir:
         line = io.StringIO()
         csv.DictWriter(line, METRICS, extrasaction="ignore").writerow(
             {k: ("" if row.get(k) is None else row[k]) for k in METRICS})
-        with open(self.metrics_path, "a") as f:
-            f.write(line.getvalue())
-            f.flush()
+        self._append(self.metrics_path, line.getvalue())
 
     def append_timing(self, rows: list[dict]) -> None:
         out = io.StringIO()
         writer = csv.writer(out)
-        if not self.timing_path.exists():
+        if self.timing_path not in self._appending and not self.timing_path.exists():
             writer.writerow(TIMING)
         writer.writerows([f"{row[k]:.6f}" if isinstance(row[k], float) else row[k] for k in TIMING] for row in rows)
-        with open(self.timing_path, "a") as f:
-            f.write(out.getvalue())
+        self._append(self.timing_path, out.getvalue())
 
     def timing(self) -> list[dict]:
         """Rows of timing.csv (numbers as floats, role as text); [] if there is none."""
@@ -227,6 +241,7 @@ class RunDir:
 
     def truncate_metrics(self, iteration: int) -> None:
         """Keep only rows up to ``iteration`` (after resuming from that checkpoint)."""
+        self.close()
         keep = [",".join(METRICS)]
         if self.metrics_path.is_file():  # a missing or damaged file: its unreadable rows are lost
             with open(self.metrics_path, newline="", errors="replace") as f:

@@ -94,31 +94,34 @@ class Trainer:
         start = time.perf_counter() - wall0
         interrupted = False
         try:
-            while not self._done(state):
-                t0 = time.perf_counter()
-                spec = self.agent.ask(state)
-                results = self.workflow.run_candidates(spec)
-                t1 = time.perf_counter()
-                state, row = self.agent.tell(state, spec, results)
-                t2 = time.perf_counter()
-                if self._eval_due(state):
-                    returns = self.evaluate(state)
-                    row.update(eval_return=float(returns.mean()), eval_std=float(returns.std()))
-                t3 = time.perf_counter()
-                row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
-                           rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2)
-                self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
-                self.run.append_metrics(row)
-                if state.iteration % t.checkpoint_every == 0:
-                    self.run.save_checkpoint(state, t3 - start, t.keep_checkpoints)
-                self.on_iteration(row)
-        except KeyboardInterrupt:
-            interrupted = True
-        except WorkerError:  # an actor failed: keep the last complete iteration, then report
+            try:
+                while not self._done(state):
+                    t0 = time.perf_counter()
+                    spec = self.agent.ask(state)
+                    results = self.workflow.run_candidates(spec)
+                    t1 = time.perf_counter()
+                    state, row = self.agent.tell(state, spec, results)
+                    t2 = time.perf_counter()
+                    if self._eval_due(state):
+                        returns = self.evaluate(state)
+                        row.update(eval_return=float(returns.mean()), eval_std=float(returns.std()))
+                    t3 = time.perf_counter()
+                    row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
+                               rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2)
+                    self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
+                    self.run.append_metrics(row)
+                    if state.iteration % t.checkpoint_every == 0:
+                        self.run.save_checkpoint(state, t3 - start, t.keep_checkpoints)
+                    self.on_iteration(row)
+            except KeyboardInterrupt:
+                interrupted = True
+            except WorkerError:  # an actor failed: keep the last complete iteration, then report
+                self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
+                raise
             self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
-            raise
-        self.run.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
-        self.save_policy(state)
+            self.save_policy(state)
+        finally:
+            self.run.close()  # the metrics and timing files it kept open
         return Run(self.run.path, state, self.run.metrics(), interrupted)
 
     def _record_timing(self, iteration: int, wall_s: float, update_s: float, row: dict) -> None:

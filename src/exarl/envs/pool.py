@@ -9,7 +9,8 @@ Gymnasium envs.
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence
+import math
+from typing import Callable, Protocol, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -34,7 +35,11 @@ class Pool(Protocol):
 
 
 class ListPool:
-    """K Gymnasium envs; only active copies are stepped."""
+    """K Gymnasium envs; only active copies are stepped.
+
+    A copy whose only wrappers are Gymnasium's bookkeeping (time limit, call-order and API checks)
+    is stepped directly from its second episode on, its time limit counted here: the same
+    transitions without three Python calls per step (the first episode keeps the checks)."""
 
     def __init__(self, envs: Sequence[gym.Env]):
         self.envs = list(envs)
@@ -45,21 +50,44 @@ class ListPool:
         self._obs = np.zeros((k, dim))
         self._reward = np.zeros(k)
         self._done = np.ones(k, dtype=bool)
+        self._bare = [_bare(env) for env in self.envs]
+        self._step = [env.step for env in self.envs]
+        self._elapsed = [0] * k
+        self._limit = [math.inf] * k
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
         for i, (env, seed) in enumerate(zip(self.envs[:len(seeds)], seeds, strict=True)):
             self._obs[i] = env.reset(seed=int(seed))[0]
+            self._elapsed[i] = 0
         self._done[:] = False
         return self._obs
 
     def step(self, actions: np.ndarray, active: np.ndarray):
-        obs, reward, done = self._obs, self._reward, self._done
-        for i, (env, is_active) in enumerate(zip(self.envs, active.tolist())):
-            if is_active:
-                o, r, terminated, truncated, _ = env.step(actions[i])
-                obs[i], reward[i], done[i] = o, r, terminated or truncated
+        obs, reward, done, elapsed, limit, step = self._obs, self._reward, self._done, self._elapsed, self._limit, self._step
+        for i in np.flatnonzero(active).tolist():
+            o, r, terminated, truncated, _ = step[i](actions[i])
+            elapsed[i] += 1
+            obs[i], reward[i], done[i] = o, r, terminated or truncated or elapsed[i] >= limit[i]
+            if done[i] and self._bare[i] is not None:  # from the next episode on: direct steps
+                step[i], limit[i] = self._bare[i]
+                self._bare[i] = None
         return obs, reward, done
 
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+_BOOKKEEPING = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)
+
+
+def _bare(env: gym.Env) -> tuple[Callable, float] | None:
+    """(the innermost env's step, the time limit or inf) if every wrapper of ``env`` is bookkeeping, else None."""
+    limit = math.inf
+    while isinstance(env, gym.Wrapper):
+        if type(env) not in _BOOKKEEPING:
+            return None
+        if isinstance(env, gym.wrappers.TimeLimit):
+            limit = min(limit, env._max_episode_steps)
+        env = env.env
+    return env.step, limit
