@@ -14,11 +14,6 @@ from exarl.config import SECTIONS, config_table, config_tables, field_docs
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
-PENDING = {"agent", "train"}
-"""Sections whose README table awaits the regenerated text (issue 11: agent.kind, the ES): README.md
-is not edited here. Strict: once the README holds the new tables, remove these marks."""
-
-
 def readme_table(section: str) -> str:
     """The ``**[section]**`` heading of README.md and the table under it, as text."""
     lines = README.read_text().splitlines()
@@ -31,9 +26,7 @@ def readme_table(section: str) -> str:
     return "\n".join(out) + "\n"
 
 
-@pytest.mark.parametrize("section", [
-    pytest.param(s, marks=pytest.mark.xfail(strict=True, reason="README.md awaits the regenerated table"))
-    if s in PENDING else s for s in SECTIONS])
+@pytest.mark.parametrize("section", SECTIONS)
 def test_readme_table_is_the_field_docs(section):
     assert readme_table(section) == config_table(section), (
         f"README.md's [{section}] table differs from exarl/config.py; regenerate it:\n{config_table(section)}")
