@@ -3,8 +3,8 @@ trained on, operating points, and user files.
 
 >>> [(s.fault_bus, s.fault_duration) for s in TRAIN][:3]
 [(4, 0.05), (4, 0.08), (15, 0.05)]
->>> len(UNSEEN), len(TRAIN_OPERATING_POINTS)
-(27, 91)
+>>> len(UNSEEN), len(TRAIN_OPERATING_POINTS), len(TRAIN_ROBUST)
+(27, 91, 57)
 """
 
 from __future__ import annotations
@@ -63,8 +63,15 @@ def with_points(scenarios, points) -> tuple[Scenario, ...]:
 TRAIN_OPERATING_POINTS = with_points(TRAIN, OPERATING_POINTS)
 """The 7 training cases at each of the 13 operating points (91 episodes)."""
 
+TRAIN_ROBUST = with_points(
+    tuple(dataclasses.replace(s, fault_start=start) for s in TRAIN[:-1] for start in (1.0, 1.02, 1.04)) + TRAIN[-1:],
+    ("base", "4load:1.03", "4load_acperc120"))
+"""The training faults started at 1.0, 1.02 and 1.04 s (so that decisions also see the fault on),
+with the no-fault episode, at the base point, 3 % more load at the four load buses and 20 % more
+A/C motor share (57 episodes; ``configs/ieee39_robust.toml``)."""
+
 SETS = {"train": TRAIN, "unseen": UNSEEN, "train-operating-points": TRAIN_OPERATING_POINTS,
-        "unseen-operating-points": with_points(UNSEEN, OPERATING_POINTS)}
+        "unseen-operating-points": with_points(UNSEEN, OPERATING_POINTS), "train-robust": TRAIN_ROBUST}
 COLUMNS = ("fault_bus", "fault_duration", "fault_start", "operating_point")
 
 
