@@ -20,8 +20,7 @@ import copy
 from pathlib import Path
 
 from exarl.grid.scenario import Scenario
-from exarl.grid.validation.gridpack_reference import (DEFAULT_DIR, align, differences, gridpack_case, read_run,
-                                                      simulate)
+from exarl.grid.validation.gridpack_reference import DEFAULT_DIR, align, differences, gridpack_case, read_run, simulate
 
 RESULTS = Path(__file__).parent / "results"
 RUNS = [

@@ -76,7 +76,8 @@ def main() -> None:
             un = evaluation.run(policy, UNSEEN, kwargs)
             ok = sum(r.reward >= none_unseen[r.case] - 1e-9 for r in un)
             wall = per_iteration(run)
-            lines.append(f"| {name} | {seed} | {sum(r.reward for r in tr):.1f} | {sum(r.meets_envelope for r in tr)} / 7 | "
+            passed = sum(r.meets_envelope for r in tr)
+            lines.append(f"| {name} | {seed} | {sum(r.reward for r in tr):.1f} | {passed} / 7 | "
                          f"{sum(r.meets_envelope for r in un)} / {len(un)} | {ok} / {len(un)} | {wall:.2f} |")
             print(lines[-1], flush=True)
     text = "\n".join(lines) + "\n"

@@ -131,8 +131,9 @@ def main() -> None:
         args.target_iterations = 3
 
     # (workload, workflow label, workflow, staleness)
+    stale = args.staleness
     flavours = [("sync", "sync", 0), ("async", "async", 0), ("rma", "rma", 0),
-                (f"async s={args.staleness}", "async", args.staleness), (f"rma s={args.staleness}", "rma", args.staleness)]
+                (f"async s={stale}", "async", stale), (f"rma s={stale}", "rma", stale)]
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         def measure(workload, label, workflow, s, actors, extra, n_dirs, iterations):
@@ -212,7 +213,8 @@ def _parse(key: str, value: str):
 
 
 def _get(records, workload, workflow, actors):
-    return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == (workload, workflow, actors)), None)
+    key = (workload, workflow, actors)
+    return next((r for r in records if (r["workload"], r["workflow"], r["actors"]) == key), None)
 
 
 def ideal_ratio(n_directions: int, actors: int, trials: int = 4000) -> float:
@@ -268,7 +270,8 @@ def report(records: list[dict], top: int, s: int, n_directions: int) -> None:
             split = "" if r.get("rollout_s") is None else (
                 f"; the ranks' rollouts (candidate set-up, env, policy) add up to {1000 * r['rollout_s']:.2f} ms, "
                 f"{1000 * r['rollout_s'] / busy:.2f} ms spread over {busy} cores")
-            lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = {r['directions'] or 32}, zero-cost env: "
+            lines.append(f"- overhead, {r['workflow']} at {r['ranks']} ranks, N = {r['directions'] or 32}, "
+                         "zero-cost env: "
                          f"{1000 * r['s_per_iteration']:.2f} ms/iteration (target <= 5 at 16 ranks){split}")
     for label in dict.fromkeys(r["workflow"] for r in records if r["workload"] == "lunar"):
         ratios = [r["speedup"] for r in records if (r["workload"], r["workflow"], r["actors"]) == ("lunar", label, 2)]

@@ -11,9 +11,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 NOT_YET_CLEAN = [
     "src/exarl/grid", "src/exarl/shedding", "src/exarl/envs", "src/exarl/plots.py", "src/exarl/progress.py",
-    "tests/grid", "tests/shedding",
-    "benchmarks/gridpack_compare.py", "benchmarks/ieee39_ablation.py", "benchmarks/ieee39_application.py",
-    "benchmarks/scaling.py",
 ]
 """Files with findings whose owners have not fixed them yet (listed in issue 11's report); remove a path
 here once it passes."""

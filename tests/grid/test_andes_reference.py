@@ -48,11 +48,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import RLGC_DYR_NOMOTOR, RLGC_RAW
 
 from exarl.grid.case import load_case
 from exarl.grid.simulator import Scenario, Simulator
-
-from conftest import RLGC_DYR_NOMOTOR, RLGC_RAW
 
 FAULTS = [(4, 0.08), (15, 0.05), (21, 0.08), (16, 0.05), (26, 0.08), (29, 0.05)]
 FAULT_START, T_END, DT, XF = 1.0, 8.0, 0.005, 1e-4

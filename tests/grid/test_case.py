@@ -9,8 +9,8 @@ import warnings
 
 import numpy as np
 import pytest
-
 from conftest import DYR, GRIDPACK_DYR, GRIDPACK_RAW, RAW33, RLGC_DYR, RLGC_RAW
+
 from exarl.grid.case import BUILTIN_CASES, PQ, PV, SLACK, load_case, load_psse
 from exarl.grid.errors import CaseError
 from exarl.grid.models import REGISTRY

@@ -30,8 +30,8 @@ import pytest
 from exarl.grid.case import load_case
 from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.simulator import Scenario
-from exarl.grid.validation.gridpack_reference import (DEFAULT_DIR as REF, align, differences, gridpack_case,
-                                                      read_run, simulate)
+from exarl.grid.validation.gridpack_reference import DEFAULT_DIR as REF
+from exarl.grid.validation.gridpack_reference import align, differences, gridpack_case, read_run, simulate
 
 needs_runs = pytest.mark.skipif(not REF.is_dir(), reason="GridPACK reference runs not available")
 

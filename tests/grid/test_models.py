@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exarl.grid.errors import CaseError
 import exarl.grid.models as models
+from exarl.grid.errors import CaseError
 from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, REGISTRY, acmtblu1
 from exarl.grid.models.base import build_params, quadratic_saturation, saturation
 from exarl.grid.network import solve_unit_plus_diag
@@ -19,16 +19,25 @@ ALL = [(s.kind, name, s.module) for name, s in REGISTRY.items()]
 # representative records (values from the 39-bus dyr files)
 RECORDS = {
     "GENCLS": {"H": 5.0, "D": 2.0, "ra": 0.0, "xs": 0.2},
-    "GENSAL": dict(Td10=7.0, Td20=0.03, Tq20=0.035, H=3.0, D=1.0, Xd=1.2, Xq=0.8, Xd1=0.22, Xd2=0.2, Xl=0.16, S10=0.05, S12=0.3),
-    "GENROU": dict(Td10=3.797, Td20=0.033, Tq10=0.438, Tq20=0.07, H=5.8, D=0.0, Xd=2.134, Xq=2.049, Xd1=0.319, Xq1=0.478, Xd2=0.224, Xl=0.185, S10=0.0943, S12=0.4881),
-    "EXDC1": dict(TR=0.0, KA=40.0, TA=0.1, TB=0.0, TC=0.0, VRMAX=1.0, VRMIN=-1.0, KE=0.1, TE=0.5, KF=0.05, TF1=0.7, Switch=0, E1=2.8, SE1=0.08, E2=3.7, SE2=0.33),
-    "IEEET1": dict(TR=0.0, KA=5.0, TA=0.06, VRMAX=5.2, VRMIN=-4.16, KE=1.0, TE=0.83, KF=0.04, TF=1.0, Switch=0, E1=2.8, SE1=0.041, E2=3.8, SE2=0.368),
+    "GENSAL": dict(Td10=7.0, Td20=0.03, Tq20=0.035, H=3.0, D=1.0, Xd=1.2, Xq=0.8, Xd1=0.22, Xd2=0.2, Xl=0.16,
+                   S10=0.05, S12=0.3),
+    "GENROU": dict(Td10=3.797, Td20=0.033, Tq10=0.438, Tq20=0.07, H=5.8, D=0.0, Xd=2.134, Xq=2.049, Xd1=0.319,
+                   Xq1=0.478, Xd2=0.224, Xl=0.185, S10=0.0943, S12=0.4881),
+    "EXDC1": dict(TR=0.0, KA=40.0, TA=0.1, TB=0.0, TC=0.0, VRMAX=1.0, VRMIN=-1.0, KE=0.1, TE=0.5, KF=0.05, TF1=0.7,
+                  Switch=0, E1=2.8, SE1=0.08, E2=3.7, SE2=0.33),
+    "IEEET1": dict(TR=0.0, KA=5.0, TA=0.06, VRMAX=5.2, VRMIN=-4.16, KE=1.0, TE=0.83, KF=0.04, TF=1.0, Switch=0,
+                   E1=2.8, SE1=0.041, E2=3.8, SE2=0.368),
     "WSIEG1": dict(K=25.0, T1=0.0, T2=0.0, T3=0.1, UO=1.0, UC=-10.0, PMAX=1.01, PMIN=0.0, T4=0.3, K1=1.0),
-    "IEEEG1": dict(K=20.0, T1=0.0, T2=0.0, T3=0.1, UO=0.1, UC=-0.5, PMAX=10.0, PMIN=0.4, T4=0.32, K1=0.27, T5=10.0, T6=0.13, K5=0.25, T7=0.12, K7=0.48),
+    "IEEEG1": dict(K=20.0, T1=0.0, T2=0.0, T3=0.1, UO=0.1, UC=-0.5, PMAX=10.0, PMIN=0.4, T4=0.32, K1=0.27, T5=10.0,
+                   T6=0.13, K5=0.25, T7=0.12, K7=0.48),
     "TGOV1": dict(R=0.05, T1=0.49, VMAX=27.0, VMIN=0.4, T2=2.1, T3=7.0, Dt=0.0),
     "GAST": dict(R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=0.9, KT=2.0, VMAX=0.9, VMIN=0.31, Dt=0.0),
     "IEESGO": dict(T1=0.0, T2=0.0, T3=0.02, T4=0.673, T5=3.0, T6=0.45, K1=14.3, K2=0.7, K3=1.0, PMAX=10.0, PMIN=0.5),
-    "ACMTBLU1": dict(Tstall=0.033, Trestart=0.4, Tv=0.02, Tf=0.05, CompLF=0.0, CompPF=0.98, Vstall=0.5, Rstall=0.124, Xstall=0.114, LFadj=0.3, Kp1=0.0, Np1=1.0, Kq1=6.0, Nq1=2.0, Kp2=12.0, Np2=3.2, Kq2=11.0, Nq2=2.5, Vbrk=0.86, Frst=0.2, Vrst=0.95, CmpKpf=1.0, CmpKqf=-3.3, Vc1off=0.5, Vc2off=0.4, Vc1on=0.65, Vc2on=0.55, Tth=15.0, Th1t=1.0, Th2t=2.9, Fuvr=0.0, UVtr1=0.5, Ttr1=0.02, UVtr2=0.9, Ttr2=5.0),
+    "ACMTBLU1": dict(Tstall=0.033, Trestart=0.4, Tv=0.02, Tf=0.05, CompLF=0.0, CompPF=0.98, Vstall=0.5, Rstall=0.124,
+                     Xstall=0.114, LFadj=0.3, Kp1=0.0, Np1=1.0, Kq1=6.0, Nq1=2.0, Kp2=12.0, Np2=3.2, Kq2=11.0,
+                     Nq2=2.5, Vbrk=0.86, Frst=0.2, Vrst=0.95, CmpKpf=1.0, CmpKqf=-3.3, Vc1off=0.5, Vc2off=0.4,
+                     Vc1on=0.65, Vc2on=0.55, Tth=15.0, Th1t=1.0, Th2t=2.9, Fuvr=0.0, UVtr1=0.5, Ttr1=0.02, UVtr2=0.9,
+                     Ttr2=5.0),
 }
 
 

@@ -10,16 +10,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import IEEE39, RLGC_DYR, RLGC_RAW
 
 from exarl.grid.case import load_case, load_psse
 from exarl.grid.errors import PowerFlowError
 from exarl.grid.powerflow import solve_power_flow
 from exarl.grid.psse import read_raw
-from exarl.grid.scenario import (FOUR_LOAD_BUSES, RLGC_BASE_CASES, OperatingPoint, Scenario, operating_point,
-                                 rlgc_base_case, sample_scenarios)
+from exarl.grid.scenario import (
+    FOUR_LOAD_BUSES,
+    RLGC_BASE_CASES,
+    OperatingPoint,
+    Scenario,
+    operating_point,
+    rlgc_base_case,
+    sample_scenarios,
+)
 from exarl.grid.simulator import Simulator
-
-from conftest import IEEE39, RLGC_DYR, RLGC_RAW
 
 BASECASES = IEEE39 / "rlgc/testData/IEEE39/baseCases"
 

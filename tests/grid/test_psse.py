@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from conftest import DYR, GRIDPACK_DYR, GRIDPACK_RAW, RAW33, RLGC_DYR, RLGC_DYR_NOMOTOR, RLGC_RAW, RLGC_RAW_V30
 
-from conftest import DYR, GRIDPACK_DYR, GRIDPACK_RAW, RAW33, RLGC_DYR, RLGC_DYR_NOMOTOR, \
-    RLGC_RAW, RLGC_RAW_V30
 from exarl.grid.errors import CaseError
 from exarl.grid.models import REGISTRY
 from exarl.grid.psse import read_dyr, read_raw
@@ -23,7 +22,7 @@ def test_read_raw_v33_sections(write):
     assert [b.ide for b in raw.buses] == [3, 2, 1, 1]
     assert raw.buses[1].name == "TWO" and raw.buses[3].base_kv == 138.0
     assert raw.buses[2].va_deg == -4.0
-    assert [(l.bus, l.id, l.status) for l in raw.loads] == [(3, "1", 1), (4, "1", 1), (4, "2", 0)]
+    assert [(ld.bus, ld.id, ld.status) for ld in raw.loads] == [(3, "1", 1), (4, "1", 1), (4, "2", 0)]
     assert raw.loads[0].pl == 150.0 and raw.loads[0].ql == 50.0
     assert len(raw.fixed_shunts) == 1 and raw.fixed_shunts[0].bl == 30.0
     g2 = raw.generators[1]
@@ -102,7 +101,8 @@ def test_raw_nonempty_dc_section_unsupported(write):
     bad = RAW33.replace("0 / END OF TWO-TERMINAL DC DATA",
                         "'DC1', 1, 0.0, 100.0, 500.0\n0 / END OF TWO-TERMINAL DC DATA")
     p = write("dc.raw", bad)
-    with pytest.raises(CaseError, match=r"dc\.raw:30: record TWO-TERMINAL DC DC1: two-terminal dc data are not supported"):
+    message = r"dc\.raw:30: record TWO-TERMINAL DC DC1: two-terminal dc data are not supported"
+    with pytest.raises(CaseError, match=message):
         read_raw(p)
 
 

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import DYR, RAW33
+from test_models import RECORDS
+
 from exarl.grid.case import load_case, load_psse
 from exarl.grid.errors import CaseError
 from exarl.grid.models import KINDS, MODULES, REGISTRY, of_kind
@@ -19,7 +20,6 @@ from exarl.grid.models.base import Values, build_params
 from exarl.grid.psse import read_dyr
 from exarl.grid.scenario import Scenario, operating_point
 from exarl.grid.simulator import Simulator
-from test_models import RECORDS
 
 GRID = Path(__file__).resolve().parents[2] / "src" / "exarl" / "grid"
 NAMES = sorted(REGISTRY)

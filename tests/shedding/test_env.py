@@ -144,7 +144,8 @@ def test_batched_env_equals_the_single_env():
     batch = LoadSheddingEnv(num_envs=3, t_end=1.5)
     obs_b = batch.reset_to(scenarios)
     singles = [LoadSheddingEnv(num_envs=1, t_end=1.5) for _ in scenarios]
-    obs_s = [e.reset_to([s]) for e, s in zip(singles, scenarios)]
+    for i, (e, s) in enumerate(zip(singles, scenarios)):
+        np.testing.assert_allclose(e.reset_to([s])[0], obs_b[i], rtol=0, atol=1e-12)
     for _ in range(15):
         obs_b, r_b, d_b = batch.step(actions, np.ones(3, bool))
         for i, e in enumerate(singles):
