@@ -18,7 +18,7 @@ on the unseen cases reward >= no action and the envelope met on >= 90 % of them;
         [--seeds 0 1 2]
 
 Writes benchmarks/results/ieee39_application.md, ieee39_{train,unseen}.{csv,md} (seed 0 with
-the baselines) and ieee39_fig3b.png (the first config's seed).
+the baselines) and ieee39_fig3b.png (bus 15, 0.1 s: the last config's first seed).
 """
 
 from __future__ import annotations
@@ -101,9 +101,10 @@ def main() -> None:
     for name in sets:
         named = [dataclasses.replace(r, controller=f"{stem} seed {args.seeds[0]}")
                  for stem in paths for r in policy[(name, stem, args.seeds[0])]]
+        lines += by_case_table(name, named + base[name])
         evaluation.write(named + base[name], RESULTS, f"ieee39_{name}",
                          f"seed {args.seeds[0]} of {', '.join(paths)} and the baselines on '{name}'")
-    plot_recovery(str(runs[first]), "15:0.1", str(RESULTS / "ieee39_fig3b.png"))
+    plot_recovery(str(runs[args.configs[-1].stem, args.seeds[0]]), "15:0.1", str(RESULTS / "ieee39_fig3b.png"))
     text = "\n".join(lines) + "\n"
     (RESULTS / "ieee39_application.md").write_text(text)
     print(text)
@@ -147,6 +148,16 @@ def unseen_table(runs, policy, base) -> list[str]:
         ok = sum(r.reward >= none[r.case] - 1e-9 for r in rs)
         lines.append(f"| {name} | {ok} / {len(rs)} | {g['passed']} / {g['cases']} | {g['total_reward']:.1f} |")
     return lines + [""]
+
+
+def by_case_table(name: str, results) -> list[str]:
+    """One row per case, one column per controller: reward and whether the envelope is met."""
+    controllers = list(dict.fromkeys(r.controller for r in results))
+    cell = {(r.case, r.controller): f"{r.reward:.0f} {'pass' if r.meets_envelope else '**FAIL**'}" for r in results}
+    cases = list(dict.fromkeys(r.case for r in results))
+    return ([f"## Per case: '{name}' (reward under Eq. 1, 4-s rule; envelope)", "",
+             "| case | " + " | ".join(controllers) + " |", "|---" * (len(controllers) + 1) + "|"]
+            + [f"| {case} | " + " | ".join(cell[case, c] for c in controllers) + " |" for case in cases] + [""])
 
 
 if __name__ == "__main__":

@@ -46,7 +46,8 @@ class TrainingProgress:
     def position(self, iteration: int, steps: float) -> tuple[str, float, float]:
         """(text, completed, total) of the bound that ends the run."""
         if self.steps_bind(iteration, steps):
-            return f"iter {iteration}  {steps:,.0f}/{self.max_steps:,} steps", min(steps, self.max_steps), self.max_steps
+            text = f"iter {iteration}  {steps:,.0f}/{self.max_steps:,} steps"
+            return text, min(steps, self.max_steps), self.max_steps
         return f"iter {iteration}/{self.total}", iteration, self.total
 
     def update(self, row: dict) -> None:

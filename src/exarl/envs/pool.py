@@ -10,7 +10,8 @@ Gymnasium envs.
 from __future__ import annotations
 
 import math
-from typing import Callable, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -63,7 +64,8 @@ class ListPool:
         return self._obs
 
     def step(self, actions: np.ndarray, active: np.ndarray):
-        obs, reward, done, elapsed, limit, step = self._obs, self._reward, self._done, self._elapsed, self._limit, self._step
+        obs, reward, done = self._obs, self._reward, self._done
+        elapsed, limit, step = self._elapsed, self._limit, self._step
         for i in np.flatnonzero(active).tolist():
             o, r, terminated, truncated, _ = step[i](actions[i])
             elapsed[i] += 1

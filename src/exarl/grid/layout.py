@@ -23,8 +23,8 @@ computes and where each generator, motor, controlled, observed and recorded bus 
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterator, Mapping, Sequence
 
 import numpy as np
 

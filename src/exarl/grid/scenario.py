@@ -43,9 +43,9 @@ scale (any scale); :data:`RLGC_BASE_CASES` lists the twelve files.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from numbers import Real
-from typing import Mapping, Sequence
 
 import numpy as np
 

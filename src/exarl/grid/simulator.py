@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import warnings
 from collections import OrderedDict
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

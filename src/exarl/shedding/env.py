@@ -32,9 +32,9 @@ actually removed; and where HADREC adds −M to the step's reward, exarl's step 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -145,7 +145,8 @@ class LoadSheddingEnv:
 
     def __init__(self, num_envs: int = 1, case: str = "ieee39_gridpack", scenarios=None,
                  fault_buses: Sequence[int] = (4, 15, 21), fault_durations: Sequence[float] = (0.0, 0.05, 0.08),
-                 operating_points: Sequence[str] = ("base",), fault_start: float = 1.0, t_end: float = 8.0, hard_limit_s: float = 4.0, history: int = 1,
+                 operating_points: Sequence[str] = ("base",), fault_start: float = 1.0, t_end: float = 8.0,
+                 hard_limit_s: float = 4.0, history: int = 1,
                  control_interval: float = 0.1, sample_interval: float = 0.02, dt: float = 0.005,
                  c1: float = 260.0, c2: float = 150.0, c3: float = 3.0, prefault_penalty: float = 100.0,
                  unstable_penalty: float = 1000.0, hard_limit_v: float = 0.95, min_shed: float = 0.01,

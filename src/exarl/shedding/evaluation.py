@@ -15,9 +15,9 @@ import dataclasses
 import io
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -64,7 +64,8 @@ def env_kwargs(kwargs: dict) -> dict:
     return {k: v for k, v in kwargs.items() if k not in ENV_ONLY}
 
 
-def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None, traces: bool = False) -> list[CaseResult]:
+def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None,
+        traces: bool = False) -> list[CaseResult]:
     """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``;
     with ``traces`` each result keeps its voltage trace (every integration step)."""
     kwargs = {**env_kwargs(kwargs or {}), **controller.env_overrides}

@@ -12,8 +12,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from exarl.errors import EnvError
 from exarl.grid.scenario import RLGC_BASE_CASES, Scenario, operating_point

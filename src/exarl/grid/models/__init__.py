@@ -33,9 +33,9 @@ one device in one scenario:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType, ModuleType
-from typing import Mapping
 
 from exarl.grid.models import acmtblu1, exdc1, gast, gencls, genrou, gensal, ieeeg1, ieeet1, ieesgo, tgov1, wsieg1
 from exarl.grid.models.base import KINDS, Param
@@ -154,7 +154,7 @@ def _dispatch(kind: str, equation: str):
         functions[id(fn)] = fn
     name = f"{kind}_{equation}"
     lines = [f"def {name}(k, {args}):"]
-    for i, (key, numbers) in enumerate(branches.items()):
+    for i, numbers in enumerate(branches.values()):
         call = f"return f{i}({args})"
         if i == len(branches) - 1:
             lines.append(f"    {call}")

@@ -33,8 +33,9 @@ from __future__ import annotations
 
 import warnings
 from collections import namedtuple
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 import numba
 import numpy as np
