@@ -34,9 +34,19 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from exarl.grid.models import (exciter_derivatives, exciter_efd, generator_derivatives, generator_source,
-                               governor_derivatives, governor_pm, load_admittance, load_derivatives,
-                               load_update_discrete, load_voltage_terms, load_weights)
+from exarl.grid.models import (
+    exciter_derivatives,
+    exciter_efd,
+    generator_derivatives,
+    generator_source,
+    governor_derivatives,
+    governor_pm,
+    load_admittance,
+    load_derivatives,
+    load_update_discrete,
+    load_voltage_terms,
+    load_weights,
+)
 from exarl.grid.models.base import jit_inline as jit
 from exarl.grid.models.base import magnitude
 from exarl.grid.network import solve_unit_plus_diag
