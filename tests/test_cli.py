@@ -74,10 +74,10 @@ def test_render_writes_an_animated_gif_and_a_png_strip(tmp_path, cli_env):
 
 def test_ctrl_c_checkpoints_and_resume_finishes_like_uninterrupted(tmp_path, cli_env):
     args = ["--set", "env.max_episode_steps=100", "--set", "train.checkpoint_every=1000", "--seed", "2", "--quiet"]
-    full = tmp_path / "full"
-    assert run(["train", "--iterations", "40", "--out", str(full)] + args, cli_env).returncode == 0
+    full = tmp_path / "full"  # long enough (~3 s) that Ctrl-C lands mid-run
+    assert run(["train", "--iterations", "300", "--out", str(full)] + args, cli_env).returncode == 0
     part = tmp_path / "part"
-    proc = subprocess.Popen(EXARL + ["train", "--iterations", "40", "--out", str(part)] + args, env=cli_env,
+    proc = subprocess.Popen(EXARL + ["train", "--iterations", "300", "--out", str(part)] + args, env=cli_env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and len((part / "metrics.csv").read_text().splitlines()
@@ -88,7 +88,7 @@ def test_ctrl_c_checkpoints_and_resume_finishes_like_uninterrupted(tmp_path, cli
     assert proc.returncode == 130, err
     assert "--resume" in err
     done = len((part / "metrics.csv").read_text().splitlines()) - 1
-    assert 0 < done < 40
+    assert 0 < done < 300
     res = run(["train", "--resume", str(part), "--quiet"], cli_env)
     assert res.returncode == 0, res.stderr
     np.testing.assert_array_equal(exarl.load_policy(part).theta, exarl.load_policy(full).theta)
