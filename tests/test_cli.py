@@ -72,13 +72,20 @@ def test_render_writes_an_animated_gif_and_a_png_strip(tmp_path, cli_env):
         assert im.format == "PNG" and im.width > 8 * im.height  # eight frames side by side
 
 
+def _default_sigint():
+    """Ctrl-C as at a terminal, even when the suite runs in the background (a shell's ``&`` leaves
+    SIGINT ignored, and Python then installs no KeyboardInterrupt handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_checkpoints_and_resume_finishes_like_uninterrupted(tmp_path, cli_env):
     args = ["--set", "env.max_episode_steps=100", "--set", "train.checkpoint_every=1000", "--seed", "2", "--quiet"]
-    full = tmp_path / "full"  # long enough (~3 s) that Ctrl-C lands mid-run
+    full = tmp_path / "full"  # 300 iterations (~3 s): Ctrl-C lands mid-run
     assert run(["train", "--iterations", "300", "--out", str(full)] + args, cli_env).returncode == 0
     part = tmp_path / "part"
     proc = subprocess.Popen(EXARL + ["train", "--iterations", "300", "--out", str(part)] + args, env=cli_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
     deadline = time.time() + 60
     while time.time() < deadline and len((part / "metrics.csv").read_text().splitlines()
                                          if (part / "metrics.csv").exists() else []) < 4:
