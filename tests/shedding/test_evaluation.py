@@ -71,6 +71,17 @@ def test_scenario_files_and_sets(tmp_path):
         read_scenarios(path)
 
 
+def test_the_robust_training_set_holds_no_unseen_fault():
+    def faults(scenarios):
+        return {(s.fault_bus, s.fault_duration) for s in scenarios if s.fault_bus}
+
+    robust = scenario_set("train-robust")
+    assert len(robust) == 57 and faults(robust) == faults(scenario_set("train"))
+    assert {s.fault_start for s in robust if s.fault_bus} == {1.0, 1.02, 1.04}
+    assert len({s.operating_point for s in robust}) == 3 and sum(s.fault_bus is None for s in robust) == 3
+    assert not faults(robust) & faults(scenario_set("unseen"))
+
+
 @pytest.fixture(scope="module")
 def fixed_policy(tmp_path_factory):
     """A linear policy with zero weights and bias -0.1: sheds 10 % at every bus every step."""
