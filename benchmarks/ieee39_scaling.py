@@ -94,7 +94,8 @@ def main() -> None:
             md.append(f"| {r} | {one:.2f} | {two:.2f} | {one / two:.2f} | {a1:.2f} | {a2:.2f} | {a1 / a2:.2f} |")
             print(md[-1], flush=True)
         for workflow, values in ratios.items():
-            rows += [(workflow, 1, 1.0, "measured"), (workflow, 2, statistics.median(values), "measured")]
+            name = "sync" if workflow == "sync" else "async (x = actors; plus a learner rank)"
+            rows += [(name, 1, 1.0, "measured"), (name, 2, statistics.median(values), "measured")]
 
         cost = grid_batch_cost([EPISODES // p for p in args.ranks])
         length = cost[EPISODES][1]
