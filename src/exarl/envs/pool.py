@@ -69,8 +69,9 @@ class ListPool:
         for i in np.flatnonzero(active).tolist():
             o, r, terminated, truncated, _ = step[i](actions[i])
             elapsed[i] += 1
-            obs[i], reward[i], done[i] = o, r, terminated or truncated or elapsed[i] >= limit[i]
-            if done[i] and self._bare[i] is not None:  # from the next episode on: direct steps
+            finished = terminated or truncated or elapsed[i] >= limit[i]
+            obs[i], reward[i], done[i] = o, r, finished
+            if finished and self._bare[i] is not None:  # from the next episode on: direct steps
                 step[i], limit[i] = self._bare[i]
                 self._bare[i] = None
         return obs, reward, done
