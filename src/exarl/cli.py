@@ -259,6 +259,16 @@ def cmd_train(args) -> int:
 MAX_EPISODES = 1_000_000
 
 
+def _check_episodes_and_seed(args, max_episodes: int) -> None:
+    """``--episodes`` in [1, max_episodes] and ``--seed`` in [0, 2**63), else a ConfigError naming it."""
+    from exarl.errors import ConfigError
+
+    if not 1 <= args.episodes <= max_episodes:
+        raise ConfigError(f"--episodes {cut(args.episodes)}: must be in [1, {max_episodes:,}]")
+    if not 0 <= args.seed < 2**63:
+        raise ConfigError(f"--seed {cut(args.seed)}: must be in [0, 2**63)")
+
+
 def cmd_evaluate(args) -> int:
     import numpy as np
 
@@ -266,10 +276,7 @@ def cmd_evaluate(args) -> int:
     from exarl.config import EnvConfig
     from exarl.errors import ConfigError
 
-    if not 1 <= args.episodes <= MAX_EPISODES:
-        raise ConfigError(f"--episodes {cut(args.episodes)}: must be in [1, {MAX_EPISODES:,}]")
-    if not 0 <= args.seed < 2**63:
-        raise ConfigError(f"--seed {cut(args.seed)}: must be in [0, 2**63)")
+    _check_episodes_and_seed(args, MAX_EPISODES)
     if args.cases is not None:
         from exarl.shedding.report import evaluate_cases
 
@@ -440,13 +447,9 @@ MAX_RENDER_EPISODES = 100
 
 def cmd_render(args) -> int:
     from exarl.api import LoadedPolicy
-    from exarl.errors import ConfigError
     from exarl.render import FORMATS, render_policy
 
-    if not 1 <= args.episodes <= MAX_RENDER_EPISODES:
-        raise ConfigError(f"--episodes {cut(args.episodes)}: must be in [1, {MAX_RENDER_EPISODES}]")
-    if not 0 <= args.seed < 2**63:
-        raise ConfigError(f"--seed {cut(args.seed)}: must be in [0, 2**63)")
+    _check_episodes_and_seed(args, MAX_RENDER_EPISODES)
     policy = LoadedPolicy(args.policy)  # a bad run or policy file is named first
     path = Path(args.policy)
     out = args.out if args.out is not None else (
