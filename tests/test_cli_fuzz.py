@@ -316,14 +316,19 @@ resume_case("config-other-env", lambda run, fx: shutil.copy(fx["cart"] / "config
 
 
 # evaluate: bad policies and arguments
-def eval_case(id: str, damage: Callable[[Path, dict], None] | None, needle: str = "", *extra: str,
-              name: str = "pend", grid: bool = False) -> None:
+def run_case(command: list[str], id: str, damage: Callable[[Path, dict], None] | None, needle: str = "",
+             *extra: str, name: str = "pend", grid: bool = False) -> None:
+    """``exarl COMMAND...`` on a copy of a trained run (``name``), damaged first by ``damage``."""
     def setup(w, fx):
         run = copy_run(w, fx, name)
         if damage:
             damage(run, fx)
-        return ["evaluate", "run", "--episodes", "1", *extra]
-    case(f"evaluate-{id}", setup, needle, grid=grid)
+        return [command[0], "run", *command[1:], *extra]
+    case(f"{command[0]}-{id}", setup, needle, grid=grid)
+
+
+def eval_case(*args, **kw) -> None:
+    run_case(["evaluate", "--episodes", "1"], *args, **kw)
 
 
 def _rewrite_policy(**changes) -> Callable[[Path, dict], None]:
@@ -410,14 +415,8 @@ eval_case("cases-set-no-equals", None, "hard_limit_s", "--cases", "train", "--se
 
 
 # plot: bad runs and arguments
-def plot_case(id: str, damage: Callable[[Path, dict], None] | None, needle: str = "", *extra: str,
-              name: str = "pend", grid: bool = False) -> None:
-    def setup(w, fx):
-        run = copy_run(w, fx, name)
-        if damage:
-            damage(run, fx)
-        return ["plot", "run", *extra]
-    case(f"plot-{id}", setup, needle, grid=grid)
+def plot_case(*args, **kw) -> None:
+    run_case(["plot"], *args, **kw)
 
 
 case("plot-nothing", ["plot"], "run directory")
@@ -480,14 +479,8 @@ case("plot-scaling-with-run", lambda w, fx: (write("s.csv", "workflow,ranks,spee
 
 
 # render: bad runs, envs that draw no frames, arguments
-def render_case(id: str, damage: Callable[[Path, dict], None] | None, needle: str = "", *extra: str,
-                name: str = "pend", grid: bool = False) -> None:
-    def setup(w, fx):
-        run = copy_run(w, fx, name)
-        if damage:
-            damage(run, fx)
-        return ["render", "run", *extra]
-    case(f"render-{id}", setup, needle, grid=grid)
+def render_case(*args, **kw) -> None:
+    run_case(["render"], *args, **kw)
 
 
 case("render-missing", ["render", "no/such/run"], "policy file not found")
