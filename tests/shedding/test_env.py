@@ -167,12 +167,14 @@ def test_batched_env_equals_the_single_env():
     ({"hard_limit_s": float("inf")}, "hard_limit_s"),
     ({"history": 0}, "history"),
     ({"history": 1.5}, "history"),
+    ({"history": 10**8}, "longer than an episode"),
     ({"c1": -1.0}, "c1"),
     ({"min_shed": 0.5}, "min_shed"),
     ({"scenarios": "nope.csv"}, "not found"),
     ({"scenarios": [{"fault_bus": 4, "fault_duration": "x"}]}, "scenario 0"),
     ({"scenarios": [{"fault_bus": 4, "fault_duration": 7.5}]}, "not before t_end"),
     ({"scenarios": [{"bus": 4}]}, "unknown key"),
+    ({"scenarios": []}, "no scenario"),
 ])
 def test_bad_arguments_are_named(kwargs, match):
     with pytest.raises(EnvError, match=match):

@@ -69,6 +69,9 @@ def test_scenario_files_and_sets(tmp_path):
     path.write_text("fault_bus,fault_duration\n15,abc\n")
     with pytest.raises(exarl.errors.EnvError, match="faults.csv:2"):
         read_scenarios(path)
+    path.write_text("fault_bus,fault_duration\n")
+    with pytest.raises(exarl.errors.EnvError, match="faults.csv.*no scenario"):
+        scenario_set(path)
 
 
 def test_the_robust_training_set_holds_no_unseen_fault():

@@ -158,6 +158,9 @@ class LoadSheddingEnv:
         _check_grid(t_end=t_end, control_interval=control_interval, sample_interval=sample_interval, dt=dt)
         if not isinstance(history, int) or history < 1 or not isinstance(num_envs, int) or num_envs < 1:
             raise EnvError(f"IEEE39LoadShedding: num_envs = {num_envs} and history = {history} must be integers >= 1")
+        if history > round(t_end / sample_interval):
+            raise EnvError(f"IEEE39LoadShedding: history = {history} samples is longer than an episode "
+                           f"({round(t_end / sample_interval)} samples of {sample_interval} s)")
         if not 0 <= min_shed < MAX_SHED:
             raise EnvError(f"IEEE39LoadShedding: min_shed = {min_shed} must be in [0, {MAX_SHED})")
         grid, flow = _case_and_flow(str(case))

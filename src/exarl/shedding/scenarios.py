@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from exarl.errors import EnvError
+from exarl.errors import EnvError, cut
 from exarl.grid.scenario import RLGC_BASE_CASES, Scenario, operating_point
 
 TRAIN = tuple(Scenario(bus, 1.0, duration) for bus in (4, 15, 21) for duration in (0.05, 0.08)) + (Scenario(),)
@@ -90,8 +90,12 @@ def scenario_set(spec: str | Path | Sequence) -> tuple[Scenario, ...]:
     if isinstance(spec, (str, Path)):
         if str(spec) in SETS:
             return SETS[str(spec)]
-        return read_scenarios(spec)
-    return tuple(_scenario(item, f"scenario {i}") for i, item in enumerate(spec))
+        out = read_scenarios(spec)
+    else:
+        out = tuple(_scenario(item, f"scenario {i}") for i, item in enumerate(spec))
+    if not out:
+        raise EnvError(f"scenarios {cut(repr(spec))}: no scenario in it")
+    return out
 
 
 def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
