@@ -232,6 +232,7 @@ for kwargs, needle in (("{step_ms=-1.0}", "step_ms"), ('{step_ms="x"}', "step_ms
                        ("{min_length=5, max_length=2}", "max_length")):
     case(f"env-latency-kwargs-{kwargs}", train("--env", "exarl/Latency-v0", "--set", f"env.kwargs={kwargs}"), needle)
 for kwargs, needle in (("{history=100000000}", "longer than an episode"), ("{scenarios=[]}", "no scenario"),
+                       ("{t_end=1e9}", "integration steps"), ('{scenarios="/dev/null"}', "not a regular file"),
                        ('{scenarios="train-robus"}', "train-robust")):
     case(f"env-grid-kwargs-{kwargs}", train("--env", GRID_ENV, "--set", f"env.kwargs={kwargs}"), needle, grid=True)
 case("env-gym-kwarg-unknown", train("--set", "env.kwargs={nope=1}"), "nope")

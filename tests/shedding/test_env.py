@@ -163,6 +163,7 @@ def test_batched_env_equals_the_single_env():
     ({"t_end": float("nan")}, "t_end"),
     ({"t_end": 0.0}, "t_end"),
     ({"t_end": 8.05}, "whole multiple"),
+    ({"t_end": 1e9}, "at most 200,000"),
     ({"dt": -0.005}, "dt"),
     ({"hard_limit_s": float("inf")}, "hard_limit_s"),
     ({"history": 0}, "history"),

@@ -367,6 +367,10 @@ def _check_numbers(**values) -> None:
             raise EnvError(f"IEEE39LoadShedding: {name} = {value} must be a finite number {bound}")
 
 
+MAX_EPISODE_STEPS = 200_000
+"""Integration steps an episode may take (1000 s at dt = 5 ms): beyond, a typo, not a study."""
+
+
 def _check_grid(t_end: float, control_interval: float, sample_interval: float, dt: float) -> None:
     """The time grid nests: t_end a multiple of control_interval, of sample_interval, of dt."""
     for big, small, a, b in ((t_end, control_interval, "t_end", "control_interval"),
@@ -375,3 +379,6 @@ def _check_grid(t_end: float, control_interval: float, sample_interval: float, d
         n = round(big / small)
         if n < 1 or abs(n * small - big) > 1e-9:
             raise EnvError(f"IEEE39LoadShedding: {a} = {big} must be a whole multiple of {b} = {small}")
+    if t_end / dt > MAX_EPISODE_STEPS:
+        raise EnvError(f"IEEE39LoadShedding: t_end = {t_end} s is {t_end / dt:.3g} integration steps of dt = {dt} s; "
+                       f"at most {MAX_EPISODE_STEPS:,} an episode")

@@ -108,7 +108,7 @@ def read_scenarios(path: str | Path) -> tuple[Scenario, ...]:
     path = Path(path)
     names = ", ".join(SETS)
     if not path.is_file():
-        what = "is a directory" if path.is_dir() else "not found"
+        what = "is a directory" if path.is_dir() else "not a regular file" if path.exists() else "not found"
         raise EnvError(f"scenario file {path}: {what} (or use a named set: {names})")
     try:
         text = path.read_text()
