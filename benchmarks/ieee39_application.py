@@ -63,11 +63,15 @@ def simulator_share(run: Path) -> tuple[float, float]:
     return env_s / wall, wall / len(rows)
 
 
+def reported_env(policy: LoadedPolicy) -> dict:
+    """The env a policy was trained in, under the paper's 4-s rule."""
+    return {**evaluation.env_kwargs(policy.meta["env"]["kwargs"]), **PAPER_RULE}
+
+
 def evaluate(run: Path, scenarios) -> list[evaluation.CaseResult]:
     """The run's policy on ``scenarios`` in the env it was trained in, under the paper's 4-s rule."""
     policy = LoadedPolicy(run)
-    kwargs = {**evaluation.env_kwargs(policy.meta["env"]["kwargs"]), **PAPER_RULE}
-    return evaluation.run(bl.PolicyController(policy), scenarios, kwargs)
+    return evaluation.run(bl.PolicyController(policy), scenarios, reported_env(policy))
 
 
 def main() -> None:
@@ -83,10 +87,8 @@ def main() -> None:
     paths = {c.stem: c for c in args.configs}
     with ThreadPoolExecutor(args.parallel) as pool:
         walls = dict(zip(runs, pool.map(lambda key: train(paths[key[0]], key[1], runs[key]), runs)))
-    # the baselines run the first config's env (the same grid case and reward) under the paper's rule
-    first = (args.configs[0].stem, args.seeds[0])
-    kwargs = {**evaluation.env_kwargs(LoadedPolicy(runs[first]).meta["env"]["kwargs"]), **PAPER_RULE}
-    kwargs.pop("observe_deviation", None)
+    # the baselines run the first config's env (grid case, reward); each sets the observations it reads
+    kwargs = reported_env(LoadedPolicy(runs[args.configs[0].stem, args.seeds[0]]))
 
     sets = {"train": TRAIN, "unseen": UNSEEN}
     base = {name: [r for c in baseline_controllers() for r in evaluation.run(c, cases, kwargs)]
