@@ -65,9 +65,9 @@ def grid_batch_cost(sizes: list[int], repeats: int = 2) -> dict[int, tuple[float
             pool.reset(list(range(k)))
             active, n = np.ones(k, bool), np.zeros(k)
             while active.any():
-                _, _, done = pool.step(np.zeros((k, 3)), active)
+                _, _, terminated, truncated = pool.step(np.zeros((k, 3)), active)
                 n += active
-                active &= ~done
+                active &= ~(terminated | truncated)
             best, steps = min(best, time.perf_counter() - t0), float(n.mean())
         out[k] = (best, steps)
     return out

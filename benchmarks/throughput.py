@@ -134,10 +134,10 @@ def cost_split(rounds: int = 7) -> dict[str, dict[str, float]]:
                 t2 = clock()
                 actions = head(x)
                 t3 = clock()
-                obs, reward, done = pool.step(actions, active)
+                obs, reward, terminated, truncated = pool.step(actions, active)
                 t4 = clock()
                 trace.rewards[t] = reward
-                active = np.greater(active, done)
+                active = np.greater(active, terminated | truncated)
                 stop = not np.count_nonzero(active)
                 t5 = clock()
                 for part, dt in zip(parts, (t4 - t3, t2 - t1, t3 - t2, t1 - t0, t5 - t4)):

@@ -80,9 +80,9 @@ def test_a_pool_copy_steps_as_a_plain_env(env):
         while not done:
             np.testing.assert_array_equal(obs, expected)
             actions = np.array([pool.action_space.sample() for _ in range(2)])
-            out, reward, finished = pool.step(actions, active)
+            out, reward, ended, cut = pool.step(actions, active)
             expected, r, terminated, truncated, _ = plain.step(actions[1])
-            obs, done, steps = out[1].copy(), bool(finished[1]), steps + 1
-            active = active & ~finished
-            assert (reward[1], done) == (r, terminated or truncated)
+            obs, done, steps = out[1].copy(), bool(ended[1] or cut[1]), steps + 1
+            active = active & ~(ended | cut)
+            assert (reward[1], bool(ended[1]), bool(cut[1])) == (r, terminated, truncated)
         assert env.max_episode_steps == 0 or steps <= env.max_episode_steps

@@ -59,10 +59,10 @@ def run_episodes(pool: Pool, net: BoundNetwork, head: ActionHead, normalize: Obs
         trace.obs[t], trace.active[t] = obs, active
         actions = head(net(normalize(obs, out=normalized)))
         t0 = clock()
-        obs, reward, done = step(actions, active)
+        obs, reward, terminated, truncated = step(actions, active)
         env_s += clock() - t0
         trace.rewards[t] = reward
-        active = np.greater(active, done)  # active and not done
+        active = np.greater(active, terminated | truncated)  # active and not done
         if not count(active):
             break
     result = trace.result(reward_shift)

@@ -9,7 +9,7 @@ import exarl  # noqa: F401  (registers the Gymnasium ids)
 from exarl.errors import EnvError
 from exarl.grid.recovery import envelope
 from exarl.grid.scenario import Scenario
-from exarl.shedding.env import LoadSheddingEnv, LoadSheddingGymEnv, Reward
+from exarl.shedding.env import LoadSheddingGymEnv, Reward, load_shedding
 from exarl.shedding.scenarios import TRAIN
 
 NO_ACTION = np.zeros((2, 3))
@@ -18,7 +18,7 @@ ACTIVE = np.ones(2, bool)
 
 @pytest.fixture(scope="module")
 def env():
-    return LoadSheddingEnv(num_envs=2, t_end=1.6)
+    return load_shedding(num_envs=2, t_end=1.6)
 
 
 def test_envelope_matches_the_recovery_standard():
@@ -49,80 +49,81 @@ def test_reset_options_pick_the_fault():
 
 
 def test_scenario_is_a_function_of_the_seed(env):
-    assert env.scenario(5) == env.scenario(5)
-    drawn = {(env.scenario(s).fault_bus, env.scenario(s).fault_duration) for s in range(60)}
+    assert env.unwrapped.scenario(5) == env.unwrapped.scenario(5)
+    drawn = {(env.unwrapped.scenario(s).fault_bus, env.unwrapped.scenario(s).fault_duration) for s in range(60)}
     assert drawn == {(b, d) for b in (4, 15, 21) for d in (0.0, 0.05, 0.08)}
 
 
 def test_a_scenario_list_is_played_by_seed_modulo_its_length():
-    env = LoadSheddingEnv(num_envs=1, scenarios="train", t_end=1.5)
-    assert [env.scenario(s) for s in range(len(TRAIN) + 1)] == [*TRAIN, TRAIN[0]]
+    env = load_shedding(num_envs=1, scenarios="train", t_end=1.5)
+    assert [env.unwrapped.scenario(s) for s in range(len(TRAIN) + 1)] == [*TRAIN, TRAIN[0]]
 
 
 def test_observation_layout(env):
-    obs = env.reset_to([Scenario(), Scenario()])
+    obs = env.reset(scenarios=[Scenario(), Scenario()])
     assert obs.shape == (2, 7) and env.observation_space.shape == (7,)
     np.testing.assert_allclose(obs[:, 4:], 1.0)  # all load still online
     assert np.all((obs[:, :4] > 0.9) & (obs[:, :4] < 1.1))
 
 
 def test_no_fault_no_action_costs_nothing(env):
-    env.reset_to([Scenario(), Scenario()])
+    env.reset(scenarios=[Scenario(), Scenario()])
     total, done = np.zeros(2), np.zeros(2, bool)
     while not done.all():
-        _, r, d = env.step(NO_ACTION, ~done)
+        _, r, ended, cut = env.step(NO_ACTION, ~done)
         total += np.where(done, 0, r)
-        done |= d
+        done |= ended | cut
+        assert not ended.any()
     np.testing.assert_array_equal(total, 0.0)
-    assert env.steps == 16  # 1.6 s of 0.1 s control steps
+    assert env.unwrapped.steps == 16  # 1.6 s of 0.1 s control steps
 
 
 def test_prefault_shed_is_penalised_and_charged(env):
-    env.reset_to([Scenario(4, 1.0, 0.05), Scenario(4, 1.0, 0.05)])
+    env.reset(scenarios=[Scenario(4, 1.0, 0.05), Scenario(4, 1.0, 0.05)])
     shed = np.array([[-0.2, 0.0, 0.0], [-0.005, 0.0, 0.0]])  # second is below the 1 % threshold
-    obs, r, _ = env.step(shed, ACTIVE)
-    assert r[0] == pytest.approx(-100.0 - 150.0 * 0.2 * env.initial_load_pu[0, 0])
+    obs, r, _, _ = env.step(shed, ACTIVE)
+    assert r[0] == pytest.approx(-100.0 - 150.0 * 0.2 * env.unwrapped.initial_load_pu[0, 0])
     assert r[1] == 0.0
     assert obs[0, 4] == pytest.approx(0.8) and obs[1, 4] == 1.0
 
 
 def test_shed_is_capped_at_all_of_the_load_and_more_is_invalid(env):
-    env.reset_to([Scenario(), Scenario()])
+    env.reset(scenarios=[Scenario(), Scenario()])
     for _ in range(5):
         env.step(np.array([[-0.2, 0, 0], [0, 0, 0]]), ACTIVE)  # 5 x 20 % = all of bus 504
-    obs, r, _ = env.step(np.array([[-0.2, 0, 0], [0, 0, 0]]), ACTIVE)
-    assert obs[0, 4] == pytest.approx(0.0) and env.sim.online[0, 0] >= 0.0
+    obs, r, _, _ = env.step(np.array([[-0.2, 0, 0], [0, 0, 0]]), ACTIVE)
+    assert obs[0, 4] == pytest.approx(0.0) and env.unwrapped.sim.online[0, 0] >= 0.0
     assert r[0] == pytest.approx(-100.0 - 3.0)  # still pre-fault: penalty + invalid, nothing shed
 
 
 def test_unrecovered_voltage_ends_the_episode_with_minus_m():
-    env = LoadSheddingEnv(num_envs=1, t_end=8.0, hard_limit_s=0.3)
-    env.reset_to([Scenario(4, 1.0, 0.08)])
+    env = load_shedding(num_envs=1, t_end=8.0, hard_limit_s=0.3)
+    env.reset(scenarios=[Scenario(4, 1.0, 0.08)])
     rewards, done = [], False
     while not done:
-        _, r, d = env.step(np.zeros((1, 3)), np.ones(1, bool))
+        _, r, ended, cut = env.step(np.zeros((1, 3)), np.ones(1, bool))
         rewards.append(r[0])
-        done = d[0]
-    assert rewards[-1] == -1000.0
-    assert env.sim.t == pytest.approx(1.4, abs=1e-9)  # first step ending after clearing + 0.3 s
+        done = ended[0] or cut[0]
+    assert rewards[-1] == -1000.0 and ended[0] and not cut[0]
+    assert env.unwrapped.sim.t == pytest.approx(1.4, abs=1e-9)  # first step ending after clearing + 0.3 s
 
 
 def test_minus_m_charged_once_when_the_hard_limit_does_not_end_the_episode():
     kwargs = dict(num_envs=1, t_end=3.0, hard_limit_s=0.3)
-    ending, running = LoadSheddingEnv(**kwargs), LoadSheddingEnv(**kwargs, hard_limit_ends=False)
+    ending, running = load_shedding(**kwargs), load_shedding(**kwargs, hard_limit_ends=False)
     rewards = {}
     for env in (ending, running):
-        env.reset_to([Scenario(4, 1.0, 0.08)])
+        env.reset(scenarios=[Scenario(4, 1.0, 0.08)])
         rewards[env] = []
         done = False
         while not done:
-            _, r, d = env.step(np.zeros((1, 3)), np.ones(1, bool))
+            _, r, ended, cut = env.step(np.zeros((1, 3)), np.ones(1, bool))
             rewards[env].append(r[0])
-            done = d[0]
+            done = ended[0] or cut[0]
     first = len(rewards[ending]) - 1                      # the step ending after clearing + 0.3 s
     assert rewards[running][:first + 1] == rewards[ending]
-    assert len(rewards[running]) == 30 and running.sim.t == pytest.approx(3.0)
-    assert rewards[running].count(-1000.0) == 1 and running.charged[0]
+    assert len(rewards[running]) == 30 and running.unwrapped.sim.t == pytest.approx(3.0)
+    assert rewards[running].count(-1000.0) == 1 and running.unwrapped.charged[0]
     later = rewards[running][first + 1:]                 # the stalled motors keep 504 low: Eq. 1's c1 term
     assert all(-1000.0 < r < 0.0 for r in later)
 
@@ -130,7 +131,7 @@ def test_minus_m_charged_once_when_the_hard_limit_does_not_end_the_episode():
 @pytest.mark.parametrize("name", ["hard_limit_ends", "hard_limit_envelope", "observe_deviation"])
 def test_switches_must_be_bools(name):
     with pytest.raises(EnvError, match=f"{name} = 'no' must be true or false"):
-        LoadSheddingEnv(num_envs=1, **{name: "no"})
+        load_shedding(num_envs=1, **{name: "no"})
 
 
 class TestRewardOnHandBuiltTraces:
@@ -193,15 +194,15 @@ class TestRewardOnHandBuiltTraces:
 def test_batched_env_equals_the_single_env():
     scenarios = [Scenario(4, 1.0, 0.08), Scenario(15, 1.0, 0.05), Scenario()]
     actions = np.tile([[-0.1, -0.05, 0.0]], (3, 1))
-    batch = LoadSheddingEnv(num_envs=3, t_end=1.5)
-    obs_b = batch.reset_to(scenarios)
-    singles = [LoadSheddingEnv(num_envs=1, t_end=1.5) for _ in scenarios]
+    batch = load_shedding(num_envs=3, t_end=1.5)
+    obs_b = batch.reset(scenarios=scenarios)
+    singles = [load_shedding(num_envs=1, t_end=1.5) for _ in scenarios]
     for i, (e, s) in enumerate(zip(singles, scenarios)):
-        np.testing.assert_allclose(e.reset_to([s])[0], obs_b[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(e.reset(scenarios=[s])[0], obs_b[i], rtol=0, atol=1e-12)
     for _ in range(15):
-        obs_b, r_b, d_b = batch.step(actions, np.ones(3, bool))
+        obs_b, r_b, d_b, _ = batch.step(actions, np.ones(3, bool))
         for i, e in enumerate(singles):
-            o, r, d = e.step(actions[i:i + 1], np.ones(1, bool))
+            o, r, d, _ = e.step(actions[i:i + 1], np.ones(1, bool))
             np.testing.assert_allclose(o[0], obs_b[i], rtol=0, atol=1e-12)
             assert r[0] == pytest.approx(r_b[i], abs=1e-9) and d[0] == d_b[i]
 
@@ -211,7 +212,7 @@ def test_batched_env_equals_the_single_env():
     ({"fault_buses": [999]}, "no bus 999"),
     ({"fault_buses": ["a"]}, "not a bus number"),
     ({"fault_durations": [-0.1]}, "fault_duration"),
-    ({"fault_durations": []}, "must not be empty"),
+    ({"fault_durations": []}, "fault_durations must not be empty"),
     ({"t_end": float("nan")}, "t_end"),
     ({"t_end": 0.0}, "t_end"),
     ({"t_end": 8.05}, "whole multiple"),
@@ -244,7 +245,7 @@ def test_batched_env_equals_the_single_env():
 ])
 def test_bad_arguments_are_named(kwargs, match):
     with pytest.raises(EnvError, match=match):
-        LoadSheddingEnv(num_envs=1, **kwargs)
+        load_shedding(num_envs=1, **kwargs)
 
 
 @pytest.mark.parametrize("action,match", [
@@ -270,17 +271,17 @@ def test_gymnasium_wrapper_runs_one_episode_and_reports_the_shed():
     while not done:
         obs, r, terminated, truncated, info = env.step(np.array([-0.1, 0.0, 0.0]) if steps == 0 else np.zeros(3))
         if steps == 0:
-            assert info["shed_mw"][504] == pytest.approx(0.1 * env.pool.initial_load_pu[0, 0] * 100)
+            assert info["shed_mw"][504] == pytest.approx(0.1 * env.core.initial_load_pu[0, 0] * 100)
         done = terminated or truncated
         steps += 1
     assert steps == 3 and truncated
 
 
 def test_deviation_observations_are_zero_at_the_operating_point():
-    env = LoadSheddingEnv(num_envs=2, t_end=1.5, observe_deviation=True)
-    obs = env.reset_to([Scenario(4, 1.0, 0.08), Scenario()])
+    env = load_shedding(num_envs=2, t_end=1.5, observe_deviation=True)
+    obs = env.reset(scenarios=[Scenario(4, 1.0, 0.08), Scenario()])
     np.testing.assert_allclose(obs, 0.0, atol=1e-12)
     for _ in range(12):
-        obs, _, _ = env.step(np.zeros((2, 3)), np.ones(2, bool))
+        obs, _, _, _ = env.step(np.zeros((2, 3)), np.ones(2, bool))
     assert (obs[0, :4] < -0.05).all() and np.allclose(obs[1], 0.0, atol=1e-9)
     assert env.observation_space.contains(obs[0])

@@ -8,7 +8,7 @@ import warnings
 import pytest
 
 from exarl.errors import EnvError
-from exarl.shedding.study import read_rlgc_study
+from exarl.shedding.rlgc_study import read_rlgc_study
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +35,11 @@ def test_zone1_study(ieee300):
     assert s.shed_buses[:3] == (1, 2, 5) and len(s.shed_buses) == 20 and s.shed_buses[-1] == 319
     assert set(s.action_low) == {-1.0} and set(s.action_high) == {0.0}
     assert (s.fault_buses, s.fault_starts, s.fault_durations) == ((3, 5, 12), (1.0,), (0.0, 0.05, 0.08))
-    assert (s.unstable_reward, s.action_weight, s.invalid_action_penalty, s.prefault_penalty,
-            s.observation_weight) == (-10000.0, 150.0, 3.0, 100.0, 30.0)
-    assert (s.recovery_v, s.recovery_s, s.control_interval) == (0.9, 5.0, 0.1)
-    assert s.observation_size == 108 * 10 + 20
+    assert (s.unstable_penalty, s.c2, s.c3, s.prefault_penalty, s.c1) == (10000.0, 150.0, 3.0, 100.0, 30.0)
+    assert (s.hard_limit_v, s.hard_limit_s, s.control_interval, s.sample_interval) == (0.9, 5.0, 0.1, 0.1)
+    assert s.reward_kind == "rlgc" and (s.t_end, s.dt) == (10.0, 0.005)       # RLGC's dynamic-simulation config
+    assert s.observation_size == (108 + 20) * 10                        # RLGC: history rows of |V| and status each
+    assert len(s.sets["train"]) == 9
     composite_buses = {c["load_bus"] for c in case.provenance["composite_loads"]}
     assert not composite_buses & set(s.observed)                       # the equivalents' buses are not observed
 

@@ -37,8 +37,12 @@ EXARL_ENVS: dict[str, ExarlEnv] = {
         "synthetic env with a set cost per step and fixed or random episode lengths (scaling tests)",
     ),
     "exarl/IEEE39LoadShedding-v0": ExarlEnv(
-        "exarl.shedding.env:LoadSheddingEnv", "exarl.shedding.env:LoadSheddingGymEnv",
+        "exarl.shedding.env:load_shedding", "exarl.shedding.env:LoadSheddingGymEnv",
         "IEEE 39-bus FIDVR emergency load shedding at 504/507/518 (batched transient simulation)",
+    ),
+    "exarl/IEEE300LoadShedding-v0": ExarlEnv(
+        "exarl.shedding.env:ieee300", "exarl.shedding.env:ieee300_gym",
+        "IEEE 300-bus zone-1 FIDVR load shedding at 20 composite loads, RLGC's study (case = RLGC's testData/IEEE300)",
     ),
 }
 

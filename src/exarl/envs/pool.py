@@ -2,9 +2,10 @@
 
 A :class:`Pool` is the one interface rollouts use. ``reset(seeds)`` starts up to K episodes,
 each a pure function of its seed; ``step(actions, active)`` advances the episodes flagged
-active and reports per-copy reward and whether that episode has ended. A batched simulator implements
-the interface directly (all K in one array step); :class:`ListPool` adapts K ordinary
-Gymnasium envs.
+active and reports per copy the reward and, apart as Gymnasium's vector API does, whether the
+episode terminated or was truncated. A batched simulator implements the interface directly (all K
+in one array step); :class:`ListPool` adapts K ordinary Gymnasium envs; :mod:`exarl.envs.wrappers`
+wraps either.
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ class Pool(Protocol):
 
         The other copies sit this episode out (never stepped; their rows are unspecified)."""
 
-    def step(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Step the active copies: (obs (K, obs_dim), reward (K,), done (K,) bool).
+    def step(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step the active copies: (obs (K, obs_dim), reward (K,), terminated (K,) bool, truncated (K,) bool).
 
         Entries of inactive copies are unspecified and ignored by the caller."""
 
@@ -50,7 +51,8 @@ class ListPool:
         dim = self.observation_space.shape[0] if self.observation_space.shape else 0
         self._obs = np.zeros((k, dim))
         self._reward = np.zeros(k)
-        self._done = np.ones(k, dtype=bool)
+        self._terminated = np.zeros(k, dtype=bool)
+        self._truncated = np.zeros(k, dtype=bool)
         self._bare = [_bare(env) for env in self.envs]
         self._step = [env.step for env in self.envs]
         self._elapsed = [0] * k
@@ -60,21 +62,21 @@ class ListPool:
         for i, (env, seed) in enumerate(zip(self.envs[:len(seeds)], seeds, strict=True)):
             self._obs[i] = env.reset(seed=int(seed))[0]
             self._elapsed[i] = 0
-        self._done[:] = False
+        self._terminated[:] = self._truncated[:] = False
         return self._obs
 
     def step(self, actions: np.ndarray, active: np.ndarray):
-        obs, reward, done = self._obs, self._reward, self._done
+        obs, reward, terminated, truncated = self._obs, self._reward, self._terminated, self._truncated
         elapsed, limit, step = self._elapsed, self._limit, self._step
         for i in np.flatnonzero(active).tolist():
-            o, r, terminated, truncated, _ = step[i](actions[i])
+            o, r, ended, cut, _ = step[i](actions[i])
             elapsed[i] += 1
-            finished = terminated or truncated or elapsed[i] >= limit[i]
-            obs[i], reward[i], done[i] = o, r, finished
-            if finished and self._bare[i] is not None:  # from the next episode on: direct steps
+            cut = cut or elapsed[i] >= limit[i]
+            obs[i], reward[i], terminated[i], truncated[i] = o, r, ended, cut
+            if (ended or cut) and self._bare[i] is not None:  # from the next episode on: direct steps
                 step[i], limit[i] = self._bare[i]
                 self._bare[i] = None
-        return obs, reward, done
+        return obs, reward, terminated, truncated
 
     def close(self) -> None:
         for env in self.envs:

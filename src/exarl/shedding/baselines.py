@@ -29,7 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from exarl.grid.scenario import Scenario
-from exarl.shedding.env import CONTROLLED, MAX_SHED, OBSERVED
+from exarl.shedding.studies import IEEE39
+
+OBSERVED, CONTROLLED = IEEE39.observed, IEEE39.shed_buses
+"""The 39-bus study's observed and shed buses: these baselines are that study's."""
+MAX_SHED = -min(IEEE39.action_low)
+"""Largest fraction of the initial load one action sheds at a bus."""
 
 VOLTAGE_OF_CONTROLLED = [OBSERVED.index(b) for b in CONTROLLED]
 """Column of each controlled bus's own |V| in an observation sample."""

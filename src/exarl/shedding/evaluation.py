@@ -24,10 +24,11 @@ import numpy as np
 from exarl.grid.recovery import LEVELS, recovery_figures
 from exarl.grid.scenario import Scenario
 from exarl.shedding.baselines import OpenLoopSchedule, open_loop_family, refine, schedule
-from exarl.shedding.env import CONTROLLED, OBSERVED, LoadSheddingEnv
+from exarl.shedding.baselines import CONTROLLED, OBSERVED
+from exarl.shedding.env import LoadSheddingEnv, load_shedding
 from exarl.shedding.scenarios import point_name
 
-ENV_ONLY = ("scenarios", "fault_buses", "fault_durations", "operating_points", "fault_start")
+ENV_ONLY = ("scenarios", "fault_buses", "fault_durations", "operating_points", "fault_start", "fault_starts")
 """Training-time env arguments that do not apply when the scenarios are given."""
 PAPER_RULE = {"hard_limit_s": 4.0, "hard_limit_ends": True, "hard_limit_envelope": False}
 """Eq. 1's -M as the paper has it (below 0.95 pu 4 s after clearing, ending the episode; not on the
@@ -80,17 +81,18 @@ def run(controller, scenarios: Sequence[Scenario], kwargs: dict | None = None,
     """Play ``controller`` on every scenario (one batched simulation) with env arguments ``kwargs``;
     with ``traces`` each result keeps its voltage trace (every integration step)."""
     kwargs = {**env_kwargs(kwargs or {}), **controller.env_overrides}
-    env = LoadSheddingEnv(num_envs=len(scenarios), record=True, **kwargs)
-    obs = env.reset_to(scenarios)
+    pool = load_shedding(len(scenarios), record=True, **kwargs)
+    env = pool.unwrapped
+    obs = pool.reset(scenarios=scenarios)
     controller.reset(scenarios, env.initial_load_pu * 100.0)
     k = len(scenarios)
     total, steps = np.zeros(k), np.zeros(k, int)
     active = np.ones(k, bool)
     while active.any():  # an ended episode sheds no more (step masks it): online is its final state
-        obs, reward, done = env.step(controller.act(env.sim.t, obs), active)
+        obs, reward, terminated, truncated = pool.step(controller.act(env.sim.t, obs), active)
         total += np.where(active, reward, 0.0)
         steps += active
-        active &= ~done
+        active &= ~(terminated | truncated)
     trace = env.sim.trace()
     shed_mw = (1.0 - env.sim.online.T) * env.initial_load_pu * 100.0
     results = [_case_result(controller.name, s, total[i], steps[i], env, trace, i, shed_mw[i])
@@ -128,8 +130,8 @@ def best_open_loop(scenarios: Sequence[Scenario], kwargs: dict | None = None, ba
     around the best), and the best-reward one of those that meets the envelope (if any does):
     two results per scenario, ``best open loop`` and ``best open loop meeting the envelope``."""
     kwargs = env_kwargs(kwargs or {})
-    probe = LoadSheddingEnv(num_envs=1, **kwargs)
-    n_steps, dt = probe.max_steps, probe.control_interval
+    probe = load_shedding(1, **kwargs).unwrapped
+    n_steps, dt = probe.steps_per_episode, probe.control_interval
     out = []
     for s in scenarios:
         fault_step = int(math.ceil(s.fault_start / dt - 1e-9))

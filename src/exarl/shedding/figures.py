@@ -10,7 +10,7 @@ import numpy as np
 
 from exarl.grid.recovery import envelope
 from exarl.grid.scenario import Scenario
-from exarl.shedding.env import OBSERVED
+from exarl.shedding.studies import IEEE39
 
 
 def voltage_recovery(results: Sequence, scenario: Scenario, out: str | Path, title: str = "") -> Path:
@@ -27,7 +27,7 @@ def voltage_recovery(results: Sequence, scenario: Scenario, out: str | Path, tit
     t_end = max(r.trace["t"][-1] for r in results)
     t = np.linspace(0.0, t_end, 2000)
     floor = np.where(t >= scenario.fault_end, envelope(t - scenario.fault_end), np.nan)
-    for ax, (column, bus) in zip(axes.flat, enumerate(OBSERVED)):
+    for ax, (column, bus) in zip(axes.flat, enumerate(IEEE39.observed)):
         for i, r in enumerate(results):
             label = f"{r.controller} ({'meets' if r.meets_envelope else 'fails'} the envelope)"
             ax.plot(r.trace["t"], r.trace["v"][:, column], color=f"C{i}", lw=1.3, label=label)

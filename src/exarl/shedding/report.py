@@ -6,7 +6,6 @@ The table is printed (or one JSON object with ``--json``) and saved as
 
 from __future__ import annotations
 
-import inspect
 import sys
 from pathlib import Path
 
@@ -14,7 +13,7 @@ from exarl.config import parse_value
 from exarl.errors import ConfigError, ExarlError, did_you_mean
 from exarl.shedding import baselines as bl
 from exarl.shedding import evaluation
-from exarl.shedding.env import LoadSheddingEnv
+from exarl.shedding.env import ARGUMENTS, load_shedding
 from exarl.shedding.scenarios import SETS, parse_fault, scenario_set
 
 GRID_ENV = "exarl/IEEE39LoadShedding-v0"
@@ -28,7 +27,7 @@ def baseline_controllers() -> list:
 
 def parse_env_overrides(items: list[str], known: dict) -> dict:
     """``KEY=VALUE`` strings (TOML values) over the env keyword arguments ``known``."""
-    allowed = set(inspect.signature(LoadSheddingEnv).parameters) - {"num_envs", "record", *evaluation.ENV_ONLY}
+    allowed = set(ARGUMENTS) - set(evaluation.ENV_ONLY)
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -53,7 +52,8 @@ def evaluate_cases(policy_path: str, cases: str, overrides: list[str], search: b
     trained = env.get("kwargs", {})
     kwargs = parse_env_overrides(overrides, evaluation.reported_kwargs(trained) if paper_rule
                                  else evaluation.env_kwargs(trained))
-    scenarios = scenario_set(cases, check=LoadSheddingEnv(num_envs=1, **kwargs).check_scenario)
+    env = load_shedding(1, **kwargs).unwrapped
+    scenarios = scenario_set(cases, check=env.check_scenario, sets=env.study.sets)
     controllers = [bl.PolicyController(policy)] + baseline_controllers()
     results = [r for c in controllers for r in evaluation.run(c, scenarios, kwargs)]
     if search:

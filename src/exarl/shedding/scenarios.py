@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -127,14 +127,16 @@ Check = Callable[[Scenario, str], Scenario]
 """Checks one scenario (the env's: times on its grid, the bus in its case), naming where it comes from."""
 
 
-def scenario_set(spec: str | Path | Sequence, check: Check | None = None) -> tuple[Scenario, ...]:
-    """A named set (``train``, ``unseen``), a CSV file, or a list of scenarios / mappings with
-    ``fault_bus``, ``fault_duration`` and optionally ``fault_start`` (a missing or null bus: no fault);
-    each scenario passed through ``check`` with its place (set and index, file and line)."""
-    if isinstance(spec, (str, Path)) and str(spec) in SETS:
-        out = tuple(check(s, f"set '{spec}', scenario {i}") if check else s for i, s in enumerate(SETS[str(spec)]))
+def scenario_set(spec: str | Path | Sequence, check: Check | None = None,
+                 sets: Mapping[str, Sequence[Scenario]] = SETS) -> tuple[Scenario, ...]:
+    """A named set of ``sets`` (the 39-bus study's ``train``, ``unseen``, .. by default), a CSV file, or a
+    list of scenarios / mappings with ``fault_bus``, ``fault_duration`` and optionally ``fault_start``
+    (a missing or null bus: no fault); each scenario passed through ``check`` with its place (set and
+    index, file and line)."""
+    if isinstance(spec, (str, Path)) and str(spec) in sets:
+        out = tuple(check(s, f"set '{spec}', scenario {i}") if check else s for i, s in enumerate(sets[str(spec)]))
     elif isinstance(spec, (str, Path)):
-        out = read_scenarios(spec, check)
+        out = read_scenarios(spec, check, sets)
     else:
         out = tuple(_scenario(item, f"scenario {i}", check) for i, item in enumerate(spec))
     if not out:
@@ -142,7 +144,7 @@ def scenario_set(spec: str | Path | Sequence, check: Check | None = None) -> tup
     return out
 
 
-def read_scenarios(path: str | Path, check: Check | None = None) -> tuple[Scenario, ...]:
+def read_scenarios(path: str | Path, check: Check | None = None, sets: Mapping = SETS) -> tuple[Scenario, ...]:
     """Scenarios from a CSV file with a ``fault_bus,fault_duration[,fault_start][,operating_point]``
     header (any order after the first two).
 
@@ -150,7 +152,7 @@ def read_scenarios(path: str | Path, check: Check | None = None) -> tuple[Scenar
     (see :func:`named_operating_point`). Errors name the file and line.
     """
     path = Path(path)
-    names = ", ".join(SETS)
+    names = ", ".join(sets)
     if not path.is_file():
         what = "is a directory" if path.is_dir() else "not a regular file" if path.exists() else "not found"
         raise EnvError(f"scenario file {path}: {what} (or use a named set: {names})")

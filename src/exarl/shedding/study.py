@@ -1,45 +1,32 @@
-"""A load-shedding study as data: what the policy observes and sheds, the faults it trains on,
-the reward's weights and the recovery criterion -- read from RLGC's study files.
+"""A load-shedding study as data: what the policy observes and sheds, the faults it trains on, the
+reward and its recovery criterion, the time grid.
 
-RLGC (RLGC-Project/RLGC) describes a study in a JSON file (``IEEE300_RL_loadShedding_zone1_
-continuous.json`` and its kin, format version 2) beside its PSS/E case; :func:`read_rlgc_study`
-reads one against the :class:`~exarl.grid.case.Case` built from those PSS/E files, resolving
-zones and bus names the way RLGC's environment does (its ``PowerDynSimEnvDef`` and InterPSS
-bean ``ReinforcementLearningConfigBean``):
-
-* observed: the in-service buses of the case's own network (not the buses a composite load's
-  equivalent adds) in the zones of ``observationScopeAry`` whose base voltage is at least
-  ``observationVoltThreshold`` (volts), or the buses named there (``"Bus12"``) with scope
-  ``"Bus"``; RLGC observes |V| only (``observationStateTypes`` ``["voltageMag"]``);
-* shed: the buses of ``actionScopeAry`` -- ``"Bus1_loadBus"`` is the load bus of bus 1's
-  composite load (InterPSS's name for it), which exarl sheds through bus 1 -- or, with scope
-  ``"Zone"``, every bus of those zones at ``actionVoltThreshold`` (volts) or more whose load
-  is at least ``actionPowerMWThreshold`` (a composite's parts counted at its bus); each with
-  its ``actionValueRanges`` entry (the last one repeated for the rest, as RLGC's bean does);
-* faults: ``faultBusCandidates`` x ``faultStartTimeCandidates`` x ``faultDurationCandidates``.
-
-On IEEE 300 with composite loads in every zone, the zone rule gives 108 buses where the
-all-zones file's 46 ranges suggest RLGC shed at 46: InterPSS keeps part of a composite's load
-at its transmission bus in a way we have not pinned down; studies by bus list (the zone-1
-files) are exact. RLGC's files are JSON with trailing commas; those are read. ``actionLevels`` (the discrete
-action space's levels) and ``studyCaseFolder`` (a path on RLGC's machine) are read and not used;
-any other key, an unsupported state, action or scope type, a discrete action space, a bus or
-zone the case lacks is a :class:`~exarl.errors.EnvError` naming the file and key.
+A :class:`Study` holds bus numbers of one case. It comes from a description in RLGC's study
+format (:mod:`exarl.shedding.rlgc_study`, a user's file or a built-in one) or is written out
+(:data:`exarl.shedding.studies.IEEE39`). Its field names are the load-shedding env's argument
+names: :func:`with_settings` applies such arguments on top of a study, :func:`check_study` checks
+the result against the case, each error one line naming the argument.
 """
 
 from __future__ import annotations
 
-import json
-import re
-from dataclasses import dataclass
-from pathlib import Path
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from exarl.errors import EnvError, did_you_mean
+from exarl.errors import EnvError, cut, did_you_mean
 from exarl.grid.case import Case
+from exarl.grid.scenario import Scenario
 
-__all__ = ["Study", "read_rlgc_study"]
+__all__ = ["Study", "REWARD_KINDS", "SETTINGS", "with_settings", "check_study"]
+
+REWARD_KINDS = ("hadrec", "rlgc")
+"""How a shed before the fault counts: ``hadrec`` (the EXARL-PARS paper's Eq. 1 as HADREC runs it):
+it is carried out and each bus shed costs ``prefault_penalty``; ``rlgc`` (RLGC's InterPSS
+environment): it is not carried out and costs ``prefault_penalty`` once per step."""
 
 
 @dataclass(frozen=True)
@@ -48,226 +35,188 @@ class Study:
 
     name: str
     observed: tuple[int, ...]
-    """Buses whose |V| the policy observes."""
-    history: int
-    """Observation samples per observation."""
-    observe_load_status: bool
-    """Whether the remaining load fraction of the shed buses is observed too."""
+    """Buses whose |V| (pu) the policy observes."""
     shed_buses: tuple[int, ...]
     """Buses whose load the policy sheds (a composite load's bus sheds its parts)."""
     action_low: tuple[float, ...]
-    """Per shed bus the lowest action (-fraction of its initial load shed in one step)."""
+    """Per shed bus the lowest action: minus the largest fraction of its initial load one step sheds."""
     action_high: tuple[float, ...]
+    """Per shed bus the highest action (0: shed nothing)."""
+    observe_load_status: bool
+    """Whether each sample holds the remaining load fraction of the shed buses after the voltages."""
+    history: int
+    """Samples per observation (the last ones, oldest first)."""
     control_interval: float
     """Seconds between actions."""
+    sample_interval: float
+    """Seconds between observation samples."""
+    t_end: float
+    """Episode length (s of simulated time)."""
     fault_buses: tuple[int, ...]
+    """Buses an episode's fault is drawn from (without a scenario list)."""
     fault_starts: tuple[float, ...]
+    """Fault inception times (s) drawn from."""
     fault_durations: tuple[float, ...]
-    unstable_reward: float
-    """Reward when the recovery criterion fails (RLGC: -10,000)."""
-    action_weight: float
-    invalid_action_penalty: float
+    """Fault durations (s) drawn from (0: no fault)."""
+    reward_kind: str
+    """One of :data:`REWARD_KINDS`."""
+    c1: float
+    """Weight of the voltage term: sum over observed buses of min(V - envelope, 0) (RLGC's observationWeight)."""
+    c2: float
+    """Cost per pu (100 MVA) of load shed (RLGC's actionPenalty)."""
+    c3: float
+    """Cost per bus an action sheds whose load is already gone (RLGC's invalidActionPenalty)."""
     prefault_penalty: float
-    observation_weight: float
-    recovery_v: float
-    """The observed voltages must be back at this level (pu) ..."""
-    recovery_s: float
-    """... this long (s) after the fault is cleared."""
+    """Cost of shedding before the fault (see :data:`REWARD_KINDS`; RLGC's preFaultActionPenalty)."""
+    unstable_penalty: float
+    """M: the step's reward is -M when the recovery criterion fails (RLGC's unstableReward, negated)."""
+    hard_limit_v: float
+    """Recovery criterion: every observed bus at or above this voltage (pu) ..."""
+    hard_limit_s: float
+    """... from this long (s) after the fault is cleared."""
+    hard_limit_ends: bool = True
+    """Whether the -M ends the episode, or is charged once and the episode runs on under the other terms."""
+    hard_limit_envelope: bool = False
+    """Whether the -M also applies below the envelope's earlier levels (0.8 pu from 0.33 s, 0.9 pu from
+    0.5 s after clearing)."""
+    min_shed: float = 0.01
+    """Sheds at or below this fraction are ignored (HADREC's 1 %)."""
+    dt: float = 0.005
+    """Integration step (s)."""
+    operating_points: tuple[str, ...] = ("base",)
+    """Operating points drawn from (:func:`exarl.shedding.scenarios.named_operating_point`)."""
+    sets: Mapping[str, tuple[Scenario, ...]] = field(default_factory=dict, compare=False)
+    """Named scenario sets (``train``, ``unseen``, ..) the env's ``scenarios`` argument may name."""
+
+    @property
+    def sample_size(self) -> int:
+        """Values per observation sample: |V| of every observed bus, then the load status."""
+        return len(self.observed) + (len(self.shed_buses) if self.observe_load_status else 0)
 
     @property
     def observation_size(self) -> int:
-        """Length of one observation: |V| of every observed bus per sample, then the load status."""
-        return len(self.observed) * self.history + (len(self.shed_buses) if self.observe_load_status else 0)
+        return self.sample_size * self.history
+
+    def candidates(self) -> tuple[Scenario, ...]:
+        """Every fault of the candidates (bus x start x duration), RLGC's training set."""
+        return tuple(Scenario(b, start, d) for b in self.fault_buses for start in self.fault_starts
+                     for d in self.fault_durations)
 
 
-#: Keys of RLGC's version-2 study files that exarl reads.
-_KEYS = ("version", "environmentName", "studyCaseFolder", "observationStateTypes", "observationScopeType",
-         "observationScopeAry", "observationVoltThreshold", "historyObservationSize", "actionTypes", "actionScopeType",
-         "actionScopeAry", "actionVoltThreshold", "actionPowerMWThreshold", "envStepTimeInSec", "actionLevels",
-         "unstableReward", "actionPenalty", "invalidActionPenalty", "preFaultActionPenalty", "observationWeight",
-         "includeActionStatusInObservations", "minVoltRecoveryLevel", "maxVoltRecoveryTime", "faultBusCandidates",
-         "faultStartTimeCandidates", "faultDurationCandidates", "actionSpaceType", "actionValueRanges")
-_REQUIRED = ("observationScopeType", "observationScopeAry", "actionScopeType", "actionScopeAry", "envStepTimeInSec",
-             "faultBusCandidates", "faultStartTimeCandidates", "faultDurationCandidates", "actionValueRanges")
+SETTINGS = tuple(f.name for f in dataclasses.fields(Study) if f.name not in ("name", "sets")) + ("fault_start",)
+"""What the env's keyword arguments may set (``fault_start``: one start, for ``fault_starts``)."""
+_TUPLES = ("observed", "shed_buses", "action_low", "action_high", "fault_buses", "fault_starts", "fault_durations",
+           "operating_points")
 
 
-def read_rlgc_study(path, case: Case) -> Study:
-    """The study of RLGC's JSON file ``path`` on ``case`` (built from the study's PSS/E files)."""
-    path = Path(path)
-    where = f"{path}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise EnvError(f"{where}: cannot read the study file: {e}") from None
-    try:
-        d = json.loads(re.sub(r",(\s*[}\]])", r"\1", text))
-    except json.JSONDecodeError as e:
-        raise EnvError(f"{where}:{e.lineno}: not a JSON study file: {e.msg}") from None
-    if not isinstance(d, dict):
-        raise EnvError(f"{where}: a study file holds one JSON object, not {type(d).__name__}")
-    unknown = [k for k in d if k not in _KEYS]
+def with_settings(study: Study, settings: Mapping) -> Study:
+    """``study`` with the fields ``settings`` gives (unchecked: see :func:`check_study`); a bound given as
+    one number applies to every shed bus, and new shed buses keep the study's bounds if those are uniform."""
+    unknown = [k for k in settings if k not in SETTINGS]
     if unknown:
-        raise EnvError(f"{where}: unknown key '{unknown[0]}'{did_you_mean(unknown[0], _KEYS)}")
-    missing = [k for k in _REQUIRED if k not in d]
-    if missing:
-        raise EnvError(f"{where}: missing key '{missing[0]}'")
-    get = _Getter(d, where)
-    if d.get("version", 2) != 2:
-        raise EnvError(f"{where}: version {d['version']!r}: exarl reads RLGC's version-2 study files")
-    for key, allowed in (("observationStateTypes", ["voltageMag"]), ("actionTypes", ["LoadShed"])):
-        if d.get(key, allowed) != allowed:
-            raise EnvError(f"{where}: {key} = {d[key]!r}: exarl's load-shedding study supports {allowed} only")
-    if d.get("actionSpaceType", "continuous") != "continuous":
-        raise EnvError(f"{where}: actionSpaceType = {d['actionSpaceType']!r}: only 'continuous' is supported")
-    own = _own_buses(case)
-    observed = _observed(case, own, get, where)
-    shed = _shed(case, own, get, where)
-    ranges = get.ranges("actionValueRanges", len(shed))
-    return Study(
-        name=str(d.get("environmentName", path.stem)), observed=observed,
-        history=get.integer("historyObservationSize", 1),
-        observe_load_status=get.flag("includeActionStatusInObservations"),
-        shed_buses=shed, action_low=tuple(r[0] for r in ranges), action_high=tuple(r[1] for r in ranges),
-        control_interval=get.positive("envStepTimeInSec"),
-        fault_buses=tuple(_bus(case, name, "faultBusCandidates", where) for name in get.strings("faultBusCandidates")),
-        fault_starts=get.numbers("faultStartTimeCandidates", 0.0),
-        fault_durations=get.numbers("faultDurationCandidates", 0.0),
-        unstable_reward=get.number("unstableReward", -10000.0), action_weight=get.number("actionPenalty", 0.0),
-        invalid_action_penalty=get.number("invalidActionPenalty", 0.0),
-        prefault_penalty=get.number("preFaultActionPenalty", 0.0),
-        observation_weight=get.number("observationWeight", 0.0),
-        recovery_v=get.number("minVoltRecoveryLevel", 0.9), recovery_s=get.number("maxVoltRecoveryTime", 5.0))
+        raise EnvError(f"{study.name} study: unknown argument '{unknown[0]}'{did_you_mean(unknown[0], SETTINGS)}")
+    new = dict(settings)
+    if "fault_start" in new:
+        if "fault_starts" in new:
+            raise EnvError(f"{study.name} study: give fault_start or fault_starts, not both")
+        new["fault_starts"] = (new.pop("fault_start"),)
+    for name in _TUPLES:
+        if name in new and isinstance(new[name], (list, tuple, np.ndarray)):
+            new[name] = tuple(new[name])
+    n = len(new.get("shed_buses", study.shed_buses))
+    for bound in ("action_low", "action_high"):
+        value = new.get(bound, getattr(study, bound))
+        if _is_number(value) or (bound not in new and len(set(value)) == 1):
+            new[bound] = (value if _is_number(value) else value[0],) * n
+    return dataclasses.replace(study, **new)
 
 
-def _own_buses(case: Case) -> np.ndarray:
-    """(n_bus,) bool: the buses of the case's own network (not a composite load's equivalent)."""
-    own = np.ones(case.n_bus, bool)
-    for c in case.provenance.get("composite_loads", ()):
-        own[[case.bus_index(c["low_bus"]), case.bus_index(c["load_bus"])]] = False
-    return own
+def check_study(study: Study, case: Case) -> Study:
+    """``study`` itself if every field is valid on ``case``; else an EnvError naming the field."""
+    fail = _Failer(study)
+    for name in ("t_end", "control_interval", "sample_interval", "dt", "hard_limit_s", "hard_limit_v"):
+        fail.unless(_positive(getattr(study, name)), name, "a finite number > 0")
+    for name in ("c1", "c2", "c3", "prefault_penalty", "unstable_penalty", "min_shed"):
+        fail.unless(_is_number(getattr(study, name)) and math.isfinite(getattr(study, name))
+                    and getattr(study, name) >= 0, name, "a finite number >= 0")
+    for name in ("observe_load_status", "hard_limit_ends", "hard_limit_envelope"):
+        fail.unless(isinstance(getattr(study, name), bool), name, "true or false")
+    fail.unless(study.reward_kind in REWARD_KINDS, "reward_kind", f"one of {', '.join(REWARD_KINDS)}")
+    _check_grid(study, fail)
+    samples = round(study.t_end / study.sample_interval)
+    fail.unless(isinstance(study.history, int) and not isinstance(study.history, bool) and study.history >= 1,
+                "history", "an integer >= 1")
+    if study.history > samples:
+        raise EnvError(f"{study.name} study: history = {study.history} samples is longer than an episode "
+                       f"({samples} samples of {study.sample_interval} s)")
+    for name in ("observed", "shed_buses", "fault_buses", "fault_starts", "fault_durations", "operating_points"):
+        fail.unless(isinstance(getattr(study, name), tuple), name, "a list")
+        if not getattr(study, name):
+            raise EnvError(f"{study.name} study: {name} must not be empty")
+    for name in ("observed", "shed_buses", "fault_buses"):
+        _check_buses(getattr(study, name), name, case, fail)
+    _check_bounds(study, fail)
+    for name in ("fault_starts", "fault_durations"):
+        fail.unless(all(_is_number(x) for x in getattr(study, name)), name, "a list of numbers")
+    return study
 
 
-def _in_zones(case: Case, zones: list[str], key: str, where: str) -> np.ndarray:
-    if case.bus_zone is None:
-        raise EnvError(f"{where}: {key} selects zones, and case '{case.name}' has none (zones come from a PSS/E "
-                       f"raw file)")
-    wanted = []
-    for z in zones:
-        try:
-            wanted.append(int(z))
-        except ValueError:
-            raise EnvError(f"{where}: {key}: zone {z!r} is not a zone number") from None
-    absent = sorted(set(wanted) - set(case.bus_zone.tolist()))
-    if absent:
-        raise EnvError(f"{where}: {key}: case '{case.name}' has no zone {absent[0]}")
-    return np.isin(case.bus_zone, wanted)
+class _Failer:
+    """Raises one-line EnvErrors naming the study, the argument and its value."""
 
+    def __init__(self, study: Study):
+        self.study = study
 
-def _observed(case: Case, own: np.ndarray, get, where: str) -> tuple[int, ...]:
-    scope, names = get.choice("observationScopeType", ("Zone", "Bus")), get.strings("observationScopeAry")
-    if scope == "Bus":
-        return tuple(_bus(case, n, "observationScopeAry", where) for n in names)
-    threshold_kv = get.number("observationVoltThreshold", 1.0) / 1000.0
-    sel = own & _in_zones(case, names, "observationScopeAry", where) & (case.bus_base_kv >= threshold_kv)
-    if not sel.any():
-        raise EnvError(f"{where}: observationScopeAry: no bus of zones {names} has a base voltage of "
-                       f"{threshold_kv:g} kV or more")
-    return tuple(int(b) for b in case.bus_numbers[sel])
-
-
-def _shed(case: Case, own: np.ndarray, get, where: str) -> tuple[int, ...]:
-    scope, names = get.choice("actionScopeType", ("Zone", "Bus")), get.strings("actionScopeAry")
-    if scope == "Bus":
-        composite = {c["bus"] for c in case.provenance.get("composite_loads", ())}
-        out = []
-        for n in names:
-            bus = _bus(case, n.removesuffix("_loadBus"), "actionScopeAry", where)
-            if n.endswith("_loadBus") and bus not in composite:
-                raise EnvError(f"{where}: actionScopeAry: {n!r}: bus {bus} has no composite load (CMLDBLU2)")
-            out.append(bus)
-        return tuple(out)
-    ld = case.loads
-    p_mw = np.bincount(ld.bus[ld.status], weights=ld.p[ld.status], minlength=case.n_bus) * case.base_mva
-    parts = {c["load_bus"]: c["bus"] for c in case.provenance.get("composite_loads", ())}
-    for load_bus, bus in parts.items():                       # a composite's parts count at its bus
-        p_mw[case.bus_index(bus)] += p_mw[case.bus_index(load_bus)]
-    threshold_kv = get.number("actionVoltThreshold", 0.0) / 1000.0
-    sel = (own & _in_zones(case, names, "actionScopeAry", where) & (case.bus_base_kv >= threshold_kv)
-           & (p_mw >= get.number("actionPowerMWThreshold", 0.0)) & (p_mw > 0))
-    return tuple(int(b) for b in case.bus_numbers[sel])
-
-
-def _bus(case: Case, name: str, key: str, where: str) -> int:
-    """The bus number of RLGC's bus name ``"Bus12"``."""
-    m = re.fullmatch(r"Bus(\d+)", name)
-    if m is None:
-        raise EnvError(f"{where}: {key}: {name!r} is not a bus name ('Bus<number>')")
-    try:
-        case.bus_index(int(m.group(1)))
-    except KeyError:
-        raise EnvError(f"{where}: {key}: case '{case.name}' has no bus {m.group(1)}") from None
-    return int(m.group(1))
-
-
-class _Getter:
-    """Typed reads of the study's keys, each error naming the file and key."""
-
-    def __init__(self, d: dict, where: str):
-        self.d, self.where = d, where
-
-    def _fail(self, key: str, what: str):
-        return EnvError(f"{self.where}: {key} = {self.d.get(key)!r} must be {what}")
-
-    def number(self, key: str, default: float) -> float:
-        v = self.d.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise self._fail(key, "a finite number")
-        return float(v)
-
-    def positive(self, key: str) -> float:
-        v = self.number(key, 0.0)
-        if v <= 0:
-            raise self._fail(key, "a number > 0")
-        return v
-
-    def integer(self, key: str, default: int) -> int:
-        v = self.d.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise self._fail(key, "an integer >= 1")
-        return v
-
-    def flag(self, key: str) -> bool:
-        v = self.d.get(key, False)
-        if not isinstance(v, bool):
-            raise self._fail(key, "true or false")
-        return v
-
-    def choice(self, key: str, allowed: tuple[str, ...]) -> str:
-        v = self.d.get(key)
-        if v not in allowed:
-            raise self._fail(key, f"one of {', '.join(allowed)}")
-        return v
-
-    def strings(self, key: str) -> list[str]:
-        v = self.d.get(key)
-        if not isinstance(v, list) or not v or not all(isinstance(s, str) for s in v):
-            raise self._fail(key, "a non-empty list of names")
-        return v
-
-    def numbers(self, key: str, low: float) -> tuple[float, ...]:
-        v = self.d.get(key)
-        if (not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float))
-                                                    or not np.isfinite(x) or x < low for x in v)):
-            raise self._fail(key, f"a non-empty list of finite numbers >= {low:g}")
-        return tuple(float(x) for x in v)
-
-    def ranges(self, key: str, n: int) -> list[tuple[float, float]]:
-        """``n`` ``[low, high]`` pairs with low < high <= 0; the last given repeated for the rest."""
-        v = self.d.get(key)
-        ok = isinstance(v, list) and 0 < len(v) <= n and all(
-            isinstance(r, list) and len(r) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                        and np.isfinite(x) for x in r) and r[0] < r[1] <= 0 for r in v)
+    def unless(self, ok: bool, name: str, what: str) -> None:
         if not ok:
-            raise self._fail(key, f"1 to {n} pairs [low, high] with low < high <= 0 (one per shed bus)")
-        pairs = [(float(r[0]), float(r[1])) for r in v]
-        return pairs + [pairs[-1]] * (n - len(pairs))
+            raise EnvError(f"{self.study.name} study: {name} = {cut(repr(getattr(self.study, name)))} must be {what}")
+
+
+def _is_number(x) -> bool:
+    return not isinstance(x, bool) and isinstance(x, (int, float, np.integer, np.floating))
+
+
+def _positive(x) -> bool:
+    return _is_number(x) and math.isfinite(x) and x > 0
+
+
+MAX_EPISODE_STEPS = 200_000
+"""Integration steps an episode may take (1000 s at dt = 5 ms): beyond, a typo, not a study."""
+
+
+def _check_grid(study: Study, fail: _Failer) -> None:
+    """The time grid nests: t_end a multiple of control_interval, of sample_interval, of dt."""
+    for big, small in (("t_end", "control_interval"), ("control_interval", "sample_interval"),
+                       ("sample_interval", "dt")):
+        b, s = getattr(study, big), getattr(study, small)
+        n = round(b / s)
+        if n < 1 or abs(n * s - b) > 1e-9:
+            raise EnvError(f"{study.name} study: {big} = {b} must be a whole multiple of {small} = {s}")
+    if study.t_end / study.dt > MAX_EPISODE_STEPS:
+        raise EnvError(f"{study.name} study: t_end = {study.t_end} s is {study.t_end / study.dt:.3g} integration "
+                       f"steps of dt = {study.dt} s; at most {MAX_EPISODE_STEPS:,} an episode")
+
+
+def _check_buses(buses: tuple, name: str, case: Case, fail: _Failer) -> None:
+    for b in buses:
+        whole = isinstance(b, (int, np.integer)) or (isinstance(b, float) and b.is_integer())
+        if isinstance(b, bool) or not whole:
+            raise EnvError(f"{fail.study.name} study: {name}: {b!r} is not a bus number")
+        try:
+            case.bus_index(int(b))
+        except KeyError:
+            raise EnvError(f"{fail.study.name} study: {name}: case '{case.name}' has no bus {b}") from None
+
+
+def _check_bounds(study: Study, fail: _Failer) -> None:
+    n = len(study.shed_buses)
+    for name in ("action_low", "action_high"):
+        bounds = getattr(study, name)
+        fail.unless(isinstance(bounds, tuple) and len(bounds) == n and all(
+            _is_number(x) and math.isfinite(x) for x in bounds), name, f"{n} finite numbers (one per shed bus)")
+    fail.unless(all(lo < hi <= 0 for lo, hi in zip(study.action_low, study.action_high)), "action_low",
+                "below action_high at every shed bus, with action_high <= 0")
+    largest = min(-lo for lo in study.action_low)
+    if study.min_shed >= largest:
+        raise EnvError(f"{study.name} study: min_shed = {study.min_shed} must be in [0, {largest:g}) "
+                       "(below the largest shed of an action)")
