@@ -8,18 +8,19 @@ took during a control step). ``reset`` passes its arguments through, so a pool's
 options (the grid env's ``scenarios=``) keep working under any wrapper.
 
 >>> import numpy as np
->>> class Counter:  # a 2-copy pool observing its step count
-...     num_envs, observation_space, action_space = 2, None, None
-...     def reset(self, seeds): self.t = 0; return np.zeros((2, 1))
-...     def step(self, actions, active):
-...         self.t += 1; return np.full((2, 1), float(self.t)), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool)
->>> pool = TimeLimit(SampleHistory(Counter(), 3, sample_size=1), max_steps=2)
->>> pool.reset([0, 1])[0].tolist()
-[0.0, 0.0, 0.0]
->>> pool.step(None, np.ones(2, bool))[0][0].tolist()
-[0.0, 0.0, 1.0]
->>> pool.step(None, np.ones(2, bool))[3].tolist()   # truncated: two steps taken
-[True, True]
+>>> from exarl.envs.latency import LatencyEnv
+>>> from exarl.envs.pool import ListPool
+>>> pool = TimeLimit(SampleHistory(ListPool([LatencyEnv(step_ms=0.0, obs_dim=2)]), 3), max_steps=2)
+>>> pool.observation_space.shape
+(6,)
+>>> first = pool.reset([7])[0]
+>>> bool((first[:2] == first[4:]).all())            # every slot the reset's observation
+True
+>>> obs, _, _, truncated = pool.step(np.zeros((1, 2)), np.ones(1, bool))
+>>> bool((obs[0, :4] == first[2:]).all()), truncated.tolist()   # shifted by one sample
+(True, [False])
+>>> pool.step(np.zeros((1, 2)), np.ones(1, bool))[3].tolist()   # two steps: truncated
+[True]
 """
 
 from __future__ import annotations

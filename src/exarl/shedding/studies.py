@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-from exarl.errors import EnvError, cut
+from exarl.errors import EnvError, cut, did_you_mean
 from exarl.grid.case import Case
 from exarl.grid.case_json import BUILTIN_CASES, load_case
 from exarl.grid.case_psse import load_psse
@@ -111,10 +111,14 @@ def study_on_case(study="ieee39", case=None, dyr=None) -> tuple[Study, Case, Pow
     """
     if isinstance(study, str) and study in BUILTIN_STUDIES:
         builtin, name = BUILTIN_STUDIES[study], study
-    elif isinstance(study, (str, os.PathLike, Mapping)):
-        builtin, name = Builtin(study), "study" if isinstance(study, Mapping) else Path(study).stem
+    elif isinstance(study, Mapping):
+        builtin, name = Builtin(study), "study"
+    elif isinstance(study, (str, os.PathLike)) and Path(study).is_file():
+        builtin, name = Builtin(study), Path(study).stem
     else:
-        raise EnvError(f"study = {cut(repr(study))} must be one of {', '.join(BUILTIN_STUDIES)} or an RLGC study file")
+        hint = did_you_mean(study, BUILTIN_STUDIES) if isinstance(study, str) else ""
+        raise EnvError(f"study = {cut(repr(study))}{hint} must be one of {', '.join(BUILTIN_STUDIES)} or an RLGC "
+                       "study file (no such file)")
     if case is not None and builtin.files and Path(case).is_dir():
         case, dyr = (str(Path(case) / f) for f in builtin.files)
     case = case or builtin.case
