@@ -65,7 +65,7 @@ def test_a_study_file_and_a_case_are_a_new_study_without_code(study_file):
 def test_the_pool_is_the_physics_under_its_bookkeeping():
     pool = make_pool(EnvConfig("exarl/IEEE39LoadShedding-v0", {"t_end": 1.5, "observe_deviation": True},
                                max_episode_steps=4), 2)
-    assert isinstance(pool, TimeLimit) and isinstance(pool.pool, SampleHistory) and isinstance(pool.pool.pool, Deviation)
+    assert [type(p) for p in (pool, pool.pool, pool.pool.pool)] == [TimeLimit, SampleHistory, Deviation]
     assert isinstance(pool.unwrapped, LoadSheddingEnv)
     pool.reset([0, 1])
     for step in range(4):
@@ -129,7 +129,7 @@ def test_a_study_file_needs_its_case(study_file):
 
 @pytest.mark.parametrize("kwargs,match", [
     ({"study": "ieee3"}, "study = 'ieee3' \\(did you mean 'ieee39'\\?\\) must be one of"),
-    ({"c4": 1.0}, "unknown argument 'c4' \\(did you mean 'c1'|'c3'"),
+    ({"c4": 1.0}, "unknown argument 'c4' \\(did you mean 'c[13]'\\?\\)"),
     ({"reward_kind": "paper"}, "reward_kind = 'paper' must be one of hadrec, rlgc"),
     ({"observed": [504, 999]}, "observed: case 'ieee39_gridpack' has no bus 999"),
     ({"shed_buses": []}, "shed_buses must not be empty"),

@@ -23,8 +23,7 @@ import numpy as np
 
 from exarl.grid.recovery import LEVELS, recovery_figures
 from exarl.grid.scenario import Scenario
-from exarl.shedding.baselines import OpenLoopSchedule, open_loop_family, refine, schedule
-from exarl.shedding.baselines import CONTROLLED, OBSERVED
+from exarl.shedding.baselines import CONTROLLED, OBSERVED, OpenLoopSchedule, open_loop_family, refine, schedule
 from exarl.shedding.env import LoadSheddingEnv, load_shedding
 from exarl.shedding.scenarios import point_name
 
