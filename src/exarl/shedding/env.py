@@ -277,7 +277,7 @@ class LoadSheddingEnv:
         simulation), terminated (K,) (the -M with ``hard_limit_ends``, or diverged) and truncated
         (K,) (at ``t_end``).
         """
-        actions = numbers(actions, f"{self.label}: actions")
+        actions = _numbers(actions, f"{self.label}: actions")
         if actions.shape != (self.num_envs, len(self.study.shed_buses)):
             raise EnvError(f"{self.label}: actions must have shape {(self.num_envs, len(self.study.shed_buses))}, "
                            f"got {actions.shape}")
@@ -391,7 +391,7 @@ class LoadSheddingGymEnv(gym.Env):
         return obs[0].copy(), {"scenario": self.core.scenarios[0]}
 
     def step(self, action):
-        action = numbers(action, f"{self.core.label}: the action")
+        action = _numbers(action, f"{self.core.label}: the action")
         if action.shape != self.action_space.shape:
             raise EnvError(f"{self.core.label}: action must have shape {self.action_space.shape}, got {action.shape}")
         before = self.core.sim.online[:, 0].copy()
@@ -414,7 +414,7 @@ def _scenario_option(options: dict, fault_start: float) -> Scenario:
     return parse_scenario({"fault_start": fault_start, **options}, "reset options")
 
 
-def numbers(values, where: str) -> np.ndarray:
+def _numbers(values, where: str) -> np.ndarray:
     """``values`` as a float array; an EnvError naming ``where`` if they are not numbers."""
     try:
         return np.asarray(values, dtype=float)
