@@ -73,11 +73,13 @@ class CheckpointController:
     def __init__(self, run: Path, checkpoint: Path):
         from exarl.agents import make_agent
         from exarl.api import LoadedPolicy
+        from exarl.config import load_config
         from exarl.runs import RunDir, read_checkpoint
 
         self.policy = LoadedPolicy(run)
         state = read_checkpoint(checkpoint).state
-        agent = make_agent(RunDir(run).config(), len(state.theta))
+        config = load_config(RunDir(run).config_path)
+        agent = make_agent(config.agent, len(state.theta), config.train.seed)
         self.policy.theta, self.policy.normalizer = state.theta, agent.normalizer(state)
         self.name = "PARS"
 
@@ -92,7 +94,7 @@ def pars_curve(run: Path) -> list[dict]:
     from exarl.runs import RunDir, read_checkpoint
 
     rows = []
-    for ckpt in RunDir(run).checkpoints():
+    for ckpt in RunDir(run).checkpoints.paths():
         wall = read_checkpoint(ckpt).wall_time_s
         rows.append({"method": "PARS", "train_s": wall, **score(CheckpointController(run, ckpt))})
     return sorted(rows, key=lambda r: r["train_s"])
@@ -183,7 +185,7 @@ def main() -> None:
         runs = list(pool.map(train_pars, args.seeds, [args.out / f"pars-s{s}" for s in args.seeds]))
     from exarl.runs import RunDir
 
-    walls = [float(RunDir(r).metrics()[-1]["wall_time_s"]) for r in runs]
+    walls = [float(RunDir(r).metrics.rows()[-1]["wall_time_s"]) for r in runs]
     unit = float(np.median(walls))
     curves = {("PARS", s): pars_curve(r) for s, r in zip(args.seeds, runs)}
     jobs = [(a, s, unit) for a in args.algos for s in args.seeds]

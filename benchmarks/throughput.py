@@ -81,8 +81,7 @@ def sb3_ars(steps: int) -> tuple[int, float, float]:
 def cost_split(rounds: int = 7) -> dict[str, dict[str, float]]:
     """Microseconds per env step of each part of the plain loop and of exarl's rollout loop (8 copies,
     one batched forward per step), medians over ``rounds``: where the two loops differ."""
-    from exarl.config import EnvConfig
-    from exarl.envs import make_pool
+    from exarl.envs import EnvConfig, make_pool
     from exarl.normalizer import ObsNormalizer
     from exarl.policies import ActionHead, make_policy
     from exarl.rollout import _Trace

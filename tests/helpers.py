@@ -66,6 +66,27 @@ class SeenObsEnv(gym.Env):
         return self.obs_at(self.seed_, self.t), float(action[0]), False, self.t >= self.length, {}
 
 
+class CountedEnv(gym.Env):
+    """A short episode of random observations; ``built`` counts the copies constructed in this process."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), dtype=np.float64)
+    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
+    built = 0
+
+    def __init__(self, length: int = 5):
+        CountedEnv.built += 1
+        self.length = length
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.standard_normal(2), {}
+
+    def step(self, action):
+        self.t += 1
+        return self.np_random.standard_normal(2), float(action[0]), False, self.t >= self.length, {}
+
+
 def _world_rank() -> int:
     import os
 

@@ -6,12 +6,12 @@ import pytest
 
 import exarl
 from exarl import seeding
-from exarl.actor import Actor
-from exarl.agents import AGENTS, ARS, ES, centered_ranks, es_step, make_agent
-from exarl.config import AgentConfig, load_config
+from exarl.agents import AGENTS, ARS, ES, AgentConfig, centered_ranks, es_step, make_agent
+from exarl.config import load_config
 from exarl.errors import AllCandidatesFailed, ConfigError
 from exarl.jobs import EvalSpec, Results
 from exarl.normalizer import RunningStats
+from exarl.session import make_actor
 from exarl.workflows.sync import LocalSync
 from exarl.workflows.tasks import TRAIN, Codec, execute
 from tests.helpers import BestRow, RowsSpec
@@ -61,8 +61,9 @@ def test_es_drops_a_failed_direction_and_refuses_all_failed():
 
 def test_agent_kind_selects_the_agent_and_refuses_unknown_kinds():
     assert set(AGENTS) == {"ars", "es"}
-    assert type(make_agent(load_config(None, []), 4)) is ARS
-    agent = make_agent(load_config(None, ['agent.kind="es"', "train.seed=9"]), 4)
+    assert type(make_agent(load_config(None, []).agent, 4, 0)) is ARS
+    config = load_config(None, ['agent.kind="es"'])
+    agent = make_agent(config.agent, 4, 9)
     assert type(agent) is ES and agent.seed == 9 and agent.size == 8
     with pytest.raises(ConfigError, match="agent.kind = 'cma' must be one of ars, es"):
         load_config(None, ['agent.kind="cma"'])
@@ -80,7 +81,7 @@ def test_a_third_agent_with_its_own_spec_runs_unchanged_through_actor_workflow_a
     """The workflows never look inside a spec: a spec that ships parameter rows (not seeds) is
     packed, unpacked, executed by a Runner's ``execute`` and run by LocalSync like ARS's."""
     config = load_config(None, ["env.id=CartPole-v1", "policy.kind=linear", "agent.n_directions=2"])
-    actor = Actor(config, 4)
+    actor = make_actor(config, 4)
     rows = np.random.default_rng(0).normal(size=(4, actor.policy.n_params))
     agent = BestRow(rows)
     state = agent.init(None, actor.obs_dim)

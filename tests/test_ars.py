@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from exarl import seeding
+from exarl.agents import AgentConfig
 from exarl.agents.ars import ARS, Results, ars_step, select_top
-from exarl.config import AgentConfig
 from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import RunningStats
 

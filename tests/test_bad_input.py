@@ -11,14 +11,15 @@ import pytest
 from rich.console import Console
 
 import exarl
+from exarl.agents import AgentConfig
 from exarl.agents.ars import ARS, Results
-from exarl.config import AgentConfig, Config, EnvConfig, load_config
-from exarl.envs import known_envs, make_pool, missing_requirement
+from exarl.config import Config, load_config
+from exarl.envs import EnvConfig, known_envs, make_pool, missing_requirement
 from exarl.errors import ConfigError, EnvError, NonFiniteUpdate, RunDirError, cut
 from exarl.normalizer import RunningStats
 from exarl.progress import TrainingProgress
 from exarl.runs import RunDir
-from exarl.trainer import Trainer
+from exarl.session import build
 
 
 def _agent():
@@ -110,24 +111,22 @@ def test_resume_falls_back_past_damaged_and_foreign_checkpoints(tmp_path):
     exarl.train(_tiny(), out=tmp_path / "r")
     exarl.train({**_tiny(1), "env": {"id": "CartPole-v1", "max_episode_steps": 10}}, out=tmp_path / "cp")
     run = RunDir.open(tmp_path / "r")
-    names = [p.name for p in run.checkpoints()]
+    names = [p.name for p in run.checkpoints.paths()]
     assert names == ["ckpt_000003.npz", "ckpt_000002.npz", "ckpt_000001.npz"]
-    os.truncate(run.checkpoint_dir / names[0], 100)  # zipfile.BadZipFile
-    os.truncate(run.checkpoint_dir / names[1], 0)  # EOFError
-    trainer = Trainer(run.config())
-    ckpt = trainer.resume_checkpoint(run)
+    os.truncate(run.checkpoints.path / names[0], 100)  # zipfile.BadZipFile
+    os.truncate(run.checkpoints.path / names[1], 0)  # EOFError
+    ckpt = run.checkpoints.latest()
     assert ckpt.path.name == "ckpt_000001.npz" and ckpt.state.iteration == 1
     assert [s.split(":")[0] for s in ckpt.skipped] == names[:2]
-    shutil.copy(RunDir(tmp_path / "cp").checkpoints()[0], run.checkpoint_dir / "ckpt_000009.npz")
-    ckpt = trainer.resume_checkpoint(run)
+    shutil.copy(RunDir(tmp_path / "cp").checkpoints.paths()[0], run.checkpoints.path / "ckpt_000009.npz")
+    session = build(load_config(run.config_path), resume=run)
+    ckpt = session.start
     assert ckpt.state.iteration == 1 and "ckpt_000009.npz: 10 parameters, the configured policy has 4" in ckpt.skipped
-    resumed = trainer.train(run, resume=ckpt)
-    assert [r["iteration"] for r in resumed.metrics] == [1, 2, 3]
-    trainer.close()
-    for path in run.checkpoints():
+    assert [r["iteration"] for r in session.train().metrics] == [1, 2, 3]
+    for path in run.checkpoints.paths():
         path.write_bytes(b"garbage")
     with pytest.raises(RunDirError, match="no usable checkpoint.*ckpt_000009.npz"):
-        Trainer(run.config()).resume_checkpoint(run)
+        build(load_config(run.config_path), resume=run)
 
 
 def test_policy_files_are_checked(tmp_path):
@@ -149,7 +148,7 @@ def test_policy_files_are_checked(tmp_path):
 def test_progress_shows_the_step_budget_when_it_ends_the_run(capsys):
     config = Config()
     config.train.iterations, config.train.max_env_steps = 100_000, 3_000_000
-    progress = TrainingProgress(config)
+    progress = TrainingProgress(config.train)
     progress.console = Console(file=io.StringIO())
     row = {"iteration": 50, "env_steps": 1_204_000, "wall_time_s": 10.0, "return_max": 1.0, "return_mean": 0.5,
            "eval_return": 0.7}
@@ -157,7 +156,7 @@ def test_progress_shows_the_step_budget_when_it_ends_the_run(capsys):
     line = capsys.readouterr().err
     assert line.startswith("iter 50  1,204,000/3,000,000 steps") and "/100000" not in line
     config.train.max_env_steps = 10**12  # the iterations end the run first
-    progress = TrainingProgress(config)
+    progress = TrainingProgress(config.train)
     progress.update(row)
     assert capsys.readouterr().err.startswith("iter 50/100000  1,204,000 steps")
 
@@ -165,12 +164,9 @@ def test_progress_shows_the_step_budget_when_it_ends_the_run(capsys):
 def test_resume_survives_a_damaged_or_missing_metrics_file(tmp_path):
     exarl.train(_tiny(2), out=tmp_path / "r")
     run = RunDir.open(tmp_path / "r")
-    config = run.config()
-    config.train.iterations = 3
-    run.metrics_path.write_bytes(bytes(range(256)) * 10)  # not text: its rows are lost, not the run
-    trainer = Trainer(config)
-    assert [r["iteration"] for r in trainer.train(run, resume=True).metrics] == [3]
-    run.metrics_path.unlink()
+    config = load_config(run.config_path, ["train.iterations=3"])
+    run.metrics.metrics_path.write_bytes(bytes(range(256)) * 10)  # not text: its rows are lost, not the run
+    assert [r["iteration"] for r in build(config, resume=run).train().metrics] == [3]
+    run.metrics.metrics_path.unlink()
     config.train.iterations = 4
-    assert [r["iteration"] for r in trainer.train(run, resume=True).metrics] == [4]
-    trainer.close()
+    assert [r["iteration"] for r in build(config, resume=run).train().metrics] == [4]

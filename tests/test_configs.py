@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from exarl.actor import build_policy, probe_spaces
 from exarl.config import load_config
+from exarl.envs import probe_spaces
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.toml"))
 
@@ -13,5 +13,5 @@ CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.toml"
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
 def test_config_builds(path):
     config = load_config(path)
-    policy, head = build_policy(config, *probe_spaces(config.env))
+    policy, head = config.policy.build(*probe_spaces(config.env))
     assert policy.n_params > 0 and config.train.iterations > 0

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from exarl.config import EnvConfig
-from exarl.envs import make_pool
+from exarl.envs import EnvConfig, make_pool
 from exarl.normalizer import ObsNormalizer
 from exarl.policies import ActionHead, make_policy
 from exarl.rollout import run_episodes
@@ -47,13 +46,13 @@ def test_finished_copies_stop_counting():
 
 
 def test_an_actor_pool_grows_with_its_tasks_and_gives_the_same_results():
-    from exarl.actor import Actor
     from exarl.agents.ars import ARS
     from exarl.config import load_config
+    from exarl.session import make_actor
 
     config = load_config(None, ["env.id=exarl/Latency-v0", "env.kwargs={step_ms=0.0,min_length=2,max_length=9}",
                                 "policy.kind=linear", "agent.n_directions=4"])
-    growing, fixed = Actor(config, 1, max_batch=4), Actor(config, 4)
+    growing, fixed = make_actor(config, 1, max_batch=4), make_actor(config, 4)
     ars = ARS(growing.policy.n_params, config.agent)
     candidates = ars.ask(ars.init(np.zeros(growing.policy.n_params), growing.obs_dim))
     small = growing.run(candidates, [0])

@@ -1,5 +1,8 @@
 """Whole training runs through the Python API: reproducibility, resume, failures, statistics."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,8 +12,8 @@ from exarl.config import from_dict
 from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import RunningStats
 from exarl.runs import RunDir
-from exarl.trainer import Trainer
-from tests.helpers import SeenObsEnv
+from exarl.session import build
+from tests.helpers import CountedEnv, SeenObsEnv
 
 PENDULUM = {"env": {"id": "Pendulum-v1", "max_episode_steps": 50},
             "policy": {"kind": "mlp", "hidden": [8]},
@@ -23,6 +26,11 @@ def _config(base=PENDULUM, **sections):
     for section, values in sections.items():
         data.setdefault(section, {}).update(values)
     return from_dict(data).validate()
+
+
+def _resume(path, config=None):
+    """Continue the run in ``path`` to the end of ``config`` (default: :func:`_config`)."""
+    return build(config or _config(), resume=RunDir.open(path)).train()
 
 
 def test_same_seed_same_run(tmp_path):
@@ -38,8 +46,7 @@ def test_resume_ends_with_the_uninterrupted_theta(tmp_path):
     full = exarl.train(_config(), out=tmp_path / "full")
     first = exarl.train(_config(train={"iterations": 4}), out=tmp_path / "part")
     assert first.state.iteration == 4
-    trainer = Trainer(_config())
-    resumed = trainer.train(RunDir.open(tmp_path / "part"), resume=True)
+    resumed = _resume(tmp_path / "part")
     np.testing.assert_array_equal(resumed.theta, full.theta)
     assert resumed.state.step_size == full.state.step_size and resumed.state.env_steps == full.state.env_steps
     assert [r["iteration"] for r in resumed.metrics] == [1, 2, 3, 4, 5, 6]
@@ -49,16 +56,16 @@ def test_resume_ends_with_the_uninterrupted_theta(tmp_path):
 def test_resume_drops_metric_rows_after_the_checkpoint(tmp_path):
     exarl.train(_config(train={"iterations": 5}), out=tmp_path / "r")  # checkpoints at 2, 4, 5
     run = RunDir.open(tmp_path / "r")
-    (run.checkpoint_dir / "ckpt_000005.npz").unlink()  # as if killed before that checkpoint
-    resumed = Trainer(_config()).train(run, resume=True)
+    (run.checkpoints.path / "ckpt_000005.npz").unlink()  # as if killed before that checkpoint
+    resumed = _resume(run.path)
     assert [r["iteration"] for r in resumed.metrics] == [1, 2, 3, 4, 5, 6]
 
 
 def test_corrupt_latest_checkpoint_falls_back_to_previous(tmp_path):
     exarl.train(_config(train={"iterations": 4}), out=tmp_path / "r")
     run = RunDir.open(tmp_path / "r")
-    (run.checkpoint_dir / "ckpt_000004.npz").write_bytes(b"garbage")
-    assert run.latest_checkpoint().state.iteration == 2
+    (run.checkpoints.path / "ckpt_000004.npz").write_bytes(b"garbage")
+    assert run.checkpoints.latest().state.iteration == 2
 
 
 def test_batch_size_does_not_change_the_result(tmp_path):
@@ -134,11 +141,11 @@ def test_callback_stops_the_run_cleanly_and_it_resumes(tmp_path):
 
     run = exarl.train(_config(), out=tmp_path / "r", callbacks=[log, stop_at_4])
     assert run.stopped and run.state.iteration == 4 and not run.interrupted
-    assert seen[:2] == [["run", "state", "trainer"], (1, 1)]
+    assert seen[:2] == [["run_dir", "state", "trainer"], (1, 1)]
     assert [r["iteration"] for r in run.metrics] == [1, 2, 3, 4]
-    assert RunDir.open(tmp_path / "r").latest_checkpoint().state.iteration == 4
+    assert RunDir.open(tmp_path / "r").checkpoints.latest().state.iteration == 4
     np.testing.assert_array_equal(exarl.load_policy(tmp_path / "r").theta, run.theta)
-    resumed = Trainer(_config()).train(RunDir.open(tmp_path / "r"), resume=True)
+    resumed = _resume(tmp_path / "r")
     full = exarl.train(_config(), out=tmp_path / "full")
     np.testing.assert_array_equal(resumed.theta, full.theta)
 
@@ -161,3 +168,23 @@ def test_lstm_policy_trains_and_reloads(tmp_path):
     policy = exarl.load_policy(run.path)
     a1 = policy(np.array([1.0, 0.0, 0.0]))
     assert a1.shape == (1,) and -2.0 <= a1[0] <= 2.0
+
+
+def test_each_object_of_a_run_is_built_once(tmp_path):
+    """A run builds one pool of batch x episodes env copies (no probe, no second policy or pool),
+    and a resumed run reads its checkpoint once."""
+    config = _config({"env": {"id": "tests.helpers:CountedEnv"}, "policy": {"kind": "linear"},
+                      "agent": {"n_directions": 3, "episodes_per_candidate": 2},
+                      "train": {"iterations": 4, "eval_every": 2, "eval_episodes": 3, "batch": 2,
+                                "checkpoint_every": 2}})
+    CountedEnv.built = 0
+    exarl.train(_config(config.to_dict(), train={"iterations": 2}), out=tmp_path / "r")
+    assert CountedEnv.built == 2 * 2
+    reads, listening = [], [True]  # an audit hook cannot be removed: it stops listening instead
+    sys.addaudithook(lambda event, args: listening and event == "open" and "ckpt_" in str(args[0])
+                     and "r" in str(args[1]) and reads.append(Path(args[0]).name))
+    CountedEnv.built = 0
+    run = _resume(tmp_path / "r", config)
+    listening.clear()
+    assert run.state.iteration == 4 and CountedEnv.built == 2 * 2
+    assert reads == ["ckpt_000002.npz"]

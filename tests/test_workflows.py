@@ -20,10 +20,9 @@ import pytest
 
 import exarl
 from exarl.agents.ars import Candidates
-from exarl.config import from_dict, load_config
+from exarl.config import load_config
 from exarl.errors import ConfigError
 from exarl.jobs import EvalSpec, Partial, combine
-from exarl.launch import strip_procs
 from exarl.normalizer import ObsNormalizer, RunningStats
 from exarl.runs import RunDir
 from exarl.workflows.base import blocks
@@ -61,7 +60,7 @@ def theta(run: Path) -> np.ndarray:
 
 
 def stats(run: Path) -> RunningStats:
-    return RunDir(run).latest_checkpoint().state.obs_stats
+    return RunDir(run).checkpoints.latest().state.obs_stats
 
 
 def assert_same_run(a: Path, b: Path) -> None:
@@ -70,7 +69,7 @@ def assert_same_run(a: Path, b: Path) -> None:
     assert sa.count == sb.count
     np.testing.assert_array_equal(sa.mean, sb.mean)
     np.testing.assert_array_equal(sa.m2, sb.m2)
-    ra, rb = RunDir(a).metrics(), RunDir(b).metrics()
+    ra, rb = RunDir(a).metrics.rows(), RunDir(b).metrics.rows()
     assert [r["return_mean"] for r in ra] == [r["return_mean"] for r in rb]
     assert [r["eval_return"] for r in ra] == [r["eval_return"] for r in rb]
 
@@ -168,25 +167,33 @@ def test_task_size_grows_only_while_tasks_are_too_cheap():
     assert paired.size == 6 and paired.largest == 6
 
 
-def test_launch_and_the_workflows_import_neither_the_actor_nor_an_agent():
-    """Workflows move buffers: only ``workflows.mpi`` (which builds the actor on each rank) imports
-    the actor, gymnasium or the agents. (``exarl/__init__`` imports the API eagerly, so the
-    package is stubbed here to see the modules' own imports.)"""
+def _imported(modules: str, watched: str) -> list[str]:
+    """Which modules ``watched`` selects (a generator expression over ``m``) importing ``modules``
+    loads. (``exarl/__init__`` imports the API eagerly, so the package is stubbed to see the
+    modules' own imports.)"""
     code = ("import sys, types\n"
             f"pkg = types.ModuleType('exarl'); pkg.__path__ = [{str(Path(exarl.__file__).parent)!r}]\n"
             "sys.modules['exarl'] = pkg\n"
-            "import exarl.launch, exarl.workflows, exarl.workflows.tasks, exarl.workflows.sync, "
-            "exarl.workflows.dynamic, exarl.workflows.async_, exarl.workflows.rma\n"
-            "print(sorted(m for m in sys.modules if m in ('gymnasium', 'exarl.actor', 'exarl.envs') "
-            "or m.startswith('exarl.agents')))\n")
+            f"import {modules}\n"
+            f"print(sorted(m for m in sys.modules if {watched}))\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.strip() == "[]"
+    return eval(res.stdout)
 
 
-def test_strip_procs():
-    argv = ["train", "-n", "4", "--procs=2", "-n3", "--procs", "5", "--out", "x"]
-    assert strip_procs(argv) == ["train", "--out", "x"]
+def test_launch_and_the_workflows_import_neither_the_actor_nor_an_agent():
+    """Workflows move buffers: they (and the launcher) import neither the actor, gymnasium nor the
+    agents; the session builds those and hands them over."""
+    assert _imported("exarl.launch, exarl.workflows, exarl.workflows.tasks, exarl.workflows.sync, "
+                     "exarl.workflows.dynamic, exarl.workflows.async_, exarl.workflows.rma, exarl.workflows.mpi",
+                     "m in ('gymnasium', 'exarl.actor', 'exarl.envs') or m.startswith('exarl.agents')") == []
+
+
+def test_no_module_below_the_trainer_imports_the_config():
+    """Each component owns its settings: the config composes them, never the other way round."""
+    below = ("exarl.actor, exarl.agents, exarl.envs, exarl.policies, exarl.rollout, exarl.runs, exarl.policy_file, "
+             "exarl.workflows.mpi, exarl.launch")
+    assert _imported(below, "m in ('exarl.config', 'exarl.trainer', 'exarl.session')") == []
 
 
 @pytest.mark.parametrize("workflow,procs,ppe,needle", [
@@ -196,9 +203,8 @@ def test_strip_procs():
     ("async", 4, 2, "does not divide the 3 actor ranks"),
 ])
 def test_check_launch(workflow, procs, ppe, needle):
-    config = from_dict({"train": {"workflow": workflow, "procs_per_env": ppe}}).validate()
     with pytest.raises(ConfigError, match=needle):
-        check_launch(config, procs)
+        check_launch(workflow, ppe, procs)
 
 
 def test_staleness_needs_a_dynamic_workflow():
@@ -229,7 +235,7 @@ def test_missing_mpi_is_one_line_and_exit_2(tmp_path, cli_env):
 def test_in_process_run_writes_timing(tmp_path):
     run = exarl.train({"env": {"id": "Pendulum-v1", "max_episode_steps": 10}, "train": {"iterations": 2}},
                       out=tmp_path / "r")
-    rows = RunDir(run.path).timing()
+    rows = RunDir(run.path).metrics.timing()
     assert [(r["iteration"], r["rank"], r["role"]) for r in rows] == [(1, 0, "learner+actor"), (2, 0, "learner+actor")]
     assert all(0 < r["utilization"] <= 1 for r in rows)
 
@@ -246,7 +252,7 @@ def test_sync_is_bit_identical_for_any_number_of_ranks(tmp_path, cli_env):
     assert res.returncode == 0, res.stderr
     for p in ("p2", "p4"):
         assert_same_run(ref, tmp_path / p)
-    rows = RunDir(tmp_path / "p4").timing()
+    rows = RunDir(tmp_path / "p4").metrics.timing()
     assert sorted({r["rank"] for r in rows}) == [0, 1, 2, 3] and len(rows) == 4 * 4
     assert {r["role"] for r in rows} == {"learner+actor", "actor"}
     assert all(r["rollout_s"] > 0 for r in rows)
@@ -260,7 +266,7 @@ def test_dynamic_workflows_match_the_serial_algorithm(tmp_path, cli_env, workflo
                      "--set", "train.task_size=1"], cli_env)
     assert res.returncode == 0, res.stderr
     assert_same_run(ref, tmp_path / workflow)
-    roles = {r["rank"]: r["role"] for r in RunDir(tmp_path / workflow).timing()}
+    roles = {r["rank"]: r["role"] for r in RunDir(tmp_path / workflow).metrics.timing()}
     assert roles[0] == "learner" and len(roles) == procs
 
 
@@ -269,13 +275,13 @@ def test_the_es_agent_trains_cartpole_to_500_under_every_workflow(tmp_path, cli_
     """The second agent uses the protocol only: each workflow runs it unchanged, bit for bit the
     serial run, which reaches the 500 limit."""
     ref = serial(ES_CARTPOLE, tmp_path / "serial", cli_env).path
-    assert [r["eval_return"] for r in RunDir(ref).metrics() if r["eval_return"] is not None][-1] == 500.0
+    assert [r["eval_return"] for r in RunDir(ref).metrics.rows() if r["eval_return"] is not None][-1] == 500.0
     for workflow, procs in (("sync", 2), ("async", 3), ("rma", 3)):
         res = exarl_cli(["train", *ES_CARTPOLE, "--out", str(tmp_path / workflow), "-n", str(procs),
                          "--workflow", workflow], cli_env)
         assert res.returncode == 0, res.stderr
         assert_same_run(ref, tmp_path / workflow)
-        assert RunDir(tmp_path / workflow).metrics()[-1]["eval_return"] == 500.0
+        assert RunDir(tmp_path / workflow).metrics.rows()[-1]["eval_return"] == 500.0
 
 
 @mpi
@@ -298,9 +304,9 @@ def test_rma_claims_every_task_exactly_once_under_random_delays(tmp_path, cli_en
                      "--set", "train.task_size=2", "--set", "train.max_staleness=2"], cli_env, timeout=90)
     assert res.returncode == 0, res.stderr
     ref = serial(args, tmp_path / "serial", cli_env)
-    steps = [r["env_steps"] for r in RunDir(tmp_path / "rma").metrics()]
-    assert steps == [r["env_steps"] for r in ref.metrics()]  # lengths are seed-determined
-    assert RunDir(tmp_path / "rma").metrics()[-1]["iteration"] == 12
+    steps = [r["env_steps"] for r in RunDir(tmp_path / "rma").metrics.rows()]
+    assert steps == [r["env_steps"] for r in ref.metrics.rows()]  # lengths are seed-determined
+    assert RunDir(tmp_path / "rma").metrics.rows()[-1]["iteration"] == 12
 
 
 @mpi
@@ -331,7 +337,7 @@ def test_resume_after_sigkill_of_the_whole_job_ends_like_uninterrupted(tmp_path,
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
-    done = RunDir(part).latest_checkpoint().state.iteration
+    done = RunDir(part).checkpoints.latest().state.iteration
     assert 0 < done < 14
     res = exarl_cli(["train", "--resume", str(part), "--quiet", "-n", "3"], cli_env)
     assert res.returncode == 0, res.stderr
@@ -353,7 +359,7 @@ def test_failing_actor_stops_the_run_naming_rank_and_task(tmp_path, cli_env, wor
     assert res.returncode == 1, res.stderr
     line = next(text for text in res.stderr.splitlines() if text.startswith("exarl: error:"))
     assert needle in line and "candidates" in line and "--resume" in line
-    state = RunDir(tmp_path / "r").latest_checkpoint().state
+    state = RunDir(tmp_path / "r").checkpoints.latest().state
     assert 0 < state.iteration < 50 and np.isfinite(state.theta).all()
 
 

@@ -7,52 +7,33 @@ theta (:class:`~exarl.jobs.EvalSpec`) -- and knows nothing of the agent behind i
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
 
-import gymnasium as gym
 import numpy as np
 
-from exarl.config import Config, EnvConfig
-from exarl.envs import make_pool
+from exarl.envs import Pool
 from exarl.jobs import JobSpec, Partial
-from exarl.policies import ActionHead, Policy, make_policy
+from exarl.policies import ActionHead, Policy
 from exarl.rollout import run_episodes
-
-
-def probe_spaces(env: EnvConfig) -> tuple[gym.Space, gym.Space]:
-    """Observation and action space of the configured env (builds one copy, checks them)."""
-    pool = make_pool(env, 1)
-    try:
-        return pool.observation_space, pool.action_space
-    finally:
-        pool.close()
-
-
-def build_policy(config: Config, obs_space: gym.Space, action_space: gym.Space) -> tuple[Policy, ActionHead]:
-    """The configured policy for these spaces, and the head mapping its outputs to actions."""
-    head = ActionHead(action_space, config.policy.squash)
-    p = config.policy
-    policy = make_policy(p.kind, obs_space.shape[0], head.out_dim, p.hidden, p.activation, p.bias)
-    return policy, head
 
 
 class Actor:
     """Runs candidates ``batch`` at a time, every episode of a candidate in the same array step.
 
-    The pool holds ``batch x episodes_per_candidate`` env copies: row ``i·E + e`` is episode e of
-    the chunk's candidate i, so scoring each candidate on E episodes (e.g. a grid env's whole
-    training case set) is one batched rollout. With ``max_batch`` > ``batch`` the pool grows
-    (rebuilt once per new size) when a task of more candidates arrives, up to ``max_batch``: the
-    env copies a rollout would leave idle are never built, and their rows never cost a policy
-    forward.
+    ``pool`` holds ``batch x episodes`` env copies (``episodes`` per candidate): row ``i·E + e``
+    is episode e of the chunk's candidate i, so scoring each candidate on E episodes (e.g. a grid
+    env's whole training case set) is one batched rollout. With ``max_batch`` > ``batch`` the pool
+    grows (``pools(n)`` builds one of n copies, once per new size) when a task of more candidates
+    arrives, up to ``max_batch``: the env copies a rollout would leave idle are never built, and
+    their rows never cost a policy forward. ``policy`` and ``head`` are the run's, for the pool's
+    spaces.
     """
 
-    def __init__(self, config: Config, batch: int, comm: Any = None, max_batch: int | None = None):
-        self.config, self.comm = config, comm
-        self.episodes = config.agent.episodes_per_candidate
-        self.pool = make_pool(config.env, batch * self.episodes, comm=comm)
-        self.policy, self.head = build_policy(config, self.pool.observation_space, self.pool.action_space)
-        self.batch, self.max_batch = batch, max(batch, max_batch or batch)
+    def __init__(self, pool: Pool, policy: Policy, head: ActionHead, episodes: int,
+                 pools: Callable[[int], Pool] | None = None, max_batch: int | None = None):
+        self.pool, self.policy, self.head, self.episodes, self.pools = pool, policy, head, episodes, pools
+        self.batch = pool.num_envs // episodes
+        self.max_batch = max(self.batch, max_batch or self.batch) if pools else self.batch
 
     @property
     def obs_dim(self) -> int:
@@ -94,7 +75,7 @@ class Actor:
         size = min(n, self.max_batch)
         if size > self.batch:
             self.pool.close()
-            self.pool = make_pool(self.config.env, size * self.episodes, comm=self.comm)
+            self.pool = self.pools(size * self.episodes)
             self.batch = size
 
     def _bind(self, params: np.ndarray):

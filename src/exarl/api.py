@@ -9,14 +9,15 @@ from typing import Any
 import numpy as np
 
 from exarl import seeding
-from exarl.config import Config, EnvConfig, from_dict, load_config
-from exarl.envs import make_pool
+from exarl.config import Config, from_dict, load_config
+from exarl.envs import EnvConfig, make_pool
 from exarl.errors import EnvError, cut
+from exarl.normalizer import ObsNormalizer
 from exarl.policies import ActionHead
 from exarl.policy_file import build_policy, read_policy_file
 from exarl.rollout import run_episodes
-from exarl.runs import RunDir
-from exarl.trainer import Callback, Run, Trainer
+from exarl.session import build
+from exarl.trainer import Callback, Run
 
 
 def train(config: Config | dict | str | Path, out: str | Path | None = None,
@@ -24,7 +25,7 @@ def train(config: Config | dict | str | Path, out: str | Path | None = None,
     """Train a policy; ``config`` is a Config, a nested dict of sections or a TOML path.
 
     ``callbacks`` run after every iteration (:data:`exarl.trainer.Callback`): each gets the
-    iteration's metrics row and, by name, ``state``, ``run`` or ``trainer``; one returning
+    iteration's metrics row and, by name, ``state``, ``run_dir`` or ``trainer``; one returning
     ``False`` ends the run there, checkpoint, policy and metrics written (``Run.stopped``).
 
     >>> def stop_at(row):                                          # doctest: +SKIP
@@ -35,11 +36,7 @@ def train(config: Config | dict | str | Path, out: str | Path | None = None,
         config = load_config(config)
     elif isinstance(config, dict):
         config = from_dict(config).validate()
-    trainer = Trainer(config, callbacks=callbacks)
-    try:
-        return trainer.train(RunDir.create(out, config))
-    finally:
-        trainer.close()
+    return build(config, out, callbacks=callbacks).train()
 
 
 class LoadedPolicy:
@@ -106,3 +103,32 @@ def evaluate_policy(path: str | Path, episodes: int = 10, seed: int = 0, batch: 
     finally:
         pool.close()
     return np.array(returns), np.array(lengths)
+
+
+class _UniformOutputs:
+    """Stands in for a bound network: outputs that a ``clip`` action head turns into uniformly
+    random actions (uniform in a Box's bounds; logits whose argmax is uniform over a Discrete)."""
+
+    def __init__(self, head: ActionHead, rng: np.random.Generator):
+        self.head, self.rng = head, rng
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.head.discrete:
+            return self.rng.standard_normal((len(obs), self.head.out_dim))
+        return self.rng.uniform(self.head.low, self.head.high, (len(obs), self.head.out_dim))
+
+
+def random_policy_returns(env: EnvConfig, seeds: Sequence[int], rng_seed: int = 0) -> np.ndarray:
+    """Returns (len(seeds),) of uniformly random actions on ``env``'s episodes from ``seeds``, run
+    together: the reference a trained policy's evaluation is read against."""
+    pool = make_pool(env, len(seeds))
+    try:
+        head = ActionHead(pool.action_space, "clip")
+        net = _UniformOutputs(head, np.random.default_rng(rng_seed))
+        identity = ObsNormalizer.identity(pool.observation_space.shape[0])
+        return run_episodes(pool, net, head, identity, list(seeds)).returns
+    finally:
+        pool.close()

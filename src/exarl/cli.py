@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 from exarl.errors import ExarlError, cut, one_line
-from exarl.threads import pin_blas_threads
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 MAX_MESSAGE = 500
@@ -86,9 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     args.argv = argv
+    from exarl.launch import must_launch
     from exarl.workflows.comm import WorkerError, launched_size
 
-    in_mpi = args.command == "train" and args.procs is None and launched_size() > 1
+    in_mpi = args.command == "train" and not must_launch(args.procs) and launched_size() > 1
     speak = not in_mpi or _world_rank() == 0  # only rank 0 prints
     say = _last_words if in_mpi else lambda line: print(line, file=sys.stderr)
     try:
@@ -147,111 +147,78 @@ def _world_rank() -> int:
 
 
 def _train_config(args):
+    """The config of ``exarl train ARGS`` and the run directory it resumes (None for a new run)."""
     from exarl.config import load_config
     from exarl.errors import ConfigError
+    from exarl.runs import RunDir
 
     overrides = list(args.set)
     for key, value in (("env.id", args.env), ("train.iterations", args.iterations), ("train.seed", args.seed),
                        ("train.workflow", args.workflow)):
         if value is not None:
             overrides.append(f"{key}={json.dumps(value)}")
-    from exarl.errors import RunDirError
-    from exarl.runs import RunDir
-
-    if args.resume is not None:
-        if args.config or args.env or args.seed is not None or args.set or args.workflow:
-            raise ConfigError("--resume continues a run with its own config; only --iterations (and -n) may change")
-        if args.out is not None:
-            raise ConfigError("--resume continues in its own run directory: leave --out out")
-        if not args.resume.strip():
-            raise ConfigError("--resume '': name the run directory to continue")
-        run_dir = RunDir.open(args.resume)
-        run_dir.latest_checkpoint()  # fail early on a run without a readable checkpoint
-        for path in (run_dir.metrics_path, run_dir.timing_path):
-            if path.exists() and not path.is_file():
-                raise RunDirError(f"{cut(path)}: not a file (move it away to resume)")
-        return load_config(run_dir.path / "config.toml", overrides)
-    config = load_config(args.config, overrides)
-    RunDir.check_new(args.out)  # before the env is built: a bad --out fails first and makes nothing
-    return config
+    if args.resume is None:
+        config = load_config(args.config, overrides)
+        RunDir.check_new(args.out)  # before the env is built: a bad --out fails first and makes nothing
+        return config, None
+    if args.config or args.env or args.seed is not None or args.set or args.workflow:
+        raise ConfigError("--resume continues a run with its own config; only --iterations (and -n) may change")
+    if args.out is not None:
+        raise ConfigError("--resume continues in its own run directory: leave --out out")
+    if not args.resume.strip():
+        raise ConfigError("--resume '': name the run directory to continue")
+    run_dir = RunDir.open(args.resume)
+    run_dir.check_resumable()
+    return load_config(run_dir.config_path, overrides), run_dir
 
 
 def cmd_train(args) -> int:
+    from exarl.launch import launch, must_launch
     from exarl.progress import TrainingProgress
-    from exarl.runs import RunDir
-    from exarl.trainer import Trainer
-    from exarl.workflows.comm import check_launch, world
+    from exarl.session import build
+    from exarl.workflows.comm import world
 
-    config = _train_config(args)
-    pin_blas_threads(config.train.blas_threads)
-    if args.procs is not None:
-        from exarl.launch import launch
+    config, resume = _train_config(args)
+    t = config.train
+    if must_launch(args.procs):
+        return launch(t.workflow, t.procs_per_env, args.procs, args.argv)
+    progress = TrainingProgress(t, enabled=not args.quiet)
+    session = build(config, args.out, resume, world(), callbacks=[progress.update])
+    if session is None:  # an actor or env-group rank: it has served until the learner stopped
+        return EXIT_OK
+    if session.start.skipped:
+        print(f"exarl: resuming from {session.start.path.name}, the newest usable checkpoint (passed over "
+              f"{one_line('; '.join(session.start.skipped), MAX_MESSAGE)})", file=sys.stderr)
+    print(f"exarl: run directory {session.run_dir.path}", file=sys.stderr)
+    with progress:
+        run = session.train()
+    if run.interrupted:
+        print(f"exarl: interrupted at iteration {run.state.iteration}; checkpoint written. Resume with: "
+              f"exarl train --resume {run.path}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    _report(run, session)
+    return EXIT_OK
 
-        return launch(config, args.procs, args.argv)
-    comm = world()
-    workflow = None
-    if comm is None:
-        check_launch(config, 1)
-    else:
-        import signal
 
-        from exarl.workflows.mpi import start
+def _report(run, session) -> None:
+    """The last lines of a finished run: where its files are, and its evaluation against a
+    random policy's on the same episode starts."""
+    from dataclasses import replace
 
-        if comm.Get_rank() != 0:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # rank 0 handles Ctrl-C and checkpoints
-        workflow = start(config, comm)
-        if workflow is None:  # an actor or env-group rank: it has served until the learner stopped
-            return EXIT_OK
-    progress = TrainingProgress(config, enabled=not args.quiet)
-    trainer = Trainer(config, workflow, callbacks=[progress.update])
-    failed = True
-    resume = False
-    try:
-        if args.resume:
-            run_dir = RunDir.open(args.resume)
-            resume = trainer.resume_checkpoint(run_dir)  # before anything is written
-            if resume.skipped:
-                print(f"exarl: resuming from {resume.path.name}, the newest usable checkpoint (passed over "
-                      f"{one_line('; '.join(resume.skipped), MAX_MESSAGE)})", file=sys.stderr)
-            run_dir.save_config(config)
-        else:
-            run_dir = RunDir.create(args.out, config)
-        print(f"exarl: run directory {run_dir.path}", file=sys.stderr)
-        if comm is not None:
-            from exarl.workflows.beacon import announce_run_dir
-
-            announce_run_dir(run_dir.path)
-        with progress:
-            try:
-                run = trainer.train(run_dir, resume=resume)
-            except Exception as err:
-                from exarl.workflows.comm import WorkerError
-
-                if isinstance(err, WorkerError):
-                    raise WorkerError(f"{err}; checkpoint kept: continue with exarl train --resume {run_dir.path}") \
-                        from None
-                if isinstance(err, ExarlError) and not resume and not run_dir.checkpoints():
-                    gone = run_dir.discard()  # failed before its first checkpoint: nothing worth keeping
-                    what = f"{run_dir.path} removed" if gone else f"the files it wrote in {run_dir.path} removed"
-                    raise type(err)(f"{err} (nothing trained: {what})") from None
-                raise
-        failed = False
-    finally:
-        if comm is None or not failed:  # after a failure under MPI, main() aborts the job instead
-            trainer.close()
+    from exarl.api import random_policy_returns
     from exarl.plots import learning_curve
 
     png = learning_curve([run.path], run.path / "learning_curve.png")
-    final = run.final_eval
-    summary = f"iteration {run.state.iteration}, {run.state.env_steps} env steps"
-    if final is not None:
-        summary += f", last eval {final:.2f}"
-    if run.interrupted:
-        print(f"exarl: interrupted at {summary}; checkpoint written. Resume with: exarl train --resume {run.path}",
+    s = run.state
+    print(f"exarl: done: iteration {s.iteration}, {s.env_steps:,} env steps\n"
+          f"exarl: policy {run.path / 'policy.npz'}, curve {png}", file=sys.stderr)
+    last = next((r for r in reversed(run.metrics) if r.get("eval_return") is not None), None)
+    if last is not None:
+        spec = session.trainer.eval_spec(replace(s, iteration=int(last["iteration"])))
+        random = random_policy_returns(session.config.env, spec.episode_seeds(range(spec.size)))
+        print(f"exarl: eval {last['eval_return']:.1f} ± {last['eval_std']:.1f} at iteration {last['iteration']:.0f}, "
+              f"a random policy {random.mean():.1f} ± {random.std():.1f} ({spec.size} episodes, the same starts)",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
-    print(f"exarl: done: {summary}\nexarl: policy {run.path / 'policy.npz'}, curve {png}", file=sys.stderr)
-    return EXIT_OK
 
 
 MAX_EPISODES = 1_000_000
@@ -271,7 +238,7 @@ def cmd_evaluate(args) -> int:
     import numpy as np
 
     from exarl.api import LoadedPolicy, evaluate_policy
-    from exarl.config import EnvConfig
+    from exarl.envs import EnvConfig
     from exarl.errors import ConfigError
 
     _check_episodes_and_seed(args, MAX_EPISODES)
@@ -345,9 +312,10 @@ def _check_plottable(path: str, band: bool) -> None:
     from exarl.runs import RunDir
 
     run = RunDir.open(path)
-    rows = run.metrics()
+    rows = run.metrics.rows()
     if not rows:
-        raise RunDirError(f"{cut(run.metrics_path)}: no iteration rows to plot (empty, damaged or a run not started)")
+        raise RunDirError(f"{cut(run.metrics.metrics_path)}: no iteration rows to plot "
+                          "(empty, damaged or a run not started)")
     if band and not any(r.get("eval_return") is not None for r in rows):
         raise RunDirError(f"--band: {cut(run.path)} has no evaluation rows (eval_return) to draw")
 

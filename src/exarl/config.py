@@ -1,9 +1,12 @@
-"""Run configuration: one dataclass per component, loaded from TOML and ``--set`` overrides.
+"""Run configuration: the components' settings composed, loaded from TOML and ``--set`` overrides.
 
-A config file has the sections ``[env]``, ``[policy]``, ``[agent]`` and ``[train]``; every key
-is a field below, with its docstring as documentation. Unknown keys, wrong types and values
-out of range raise :class:`~exarl.errors.ConfigError` naming the key (and the nearest valid
-key for a typo).
+A config file has the sections ``[env]``, ``[policy]``, ``[agent]`` and ``[train]``; each is a
+dataclass of the component it configures (:class:`~exarl.envs.EnvConfig`,
+:class:`~exarl.policies.PolicyConfig`, :class:`~exarl.agents.AgentConfig`,
+:class:`~exarl.trainer.TrainConfig`), which checks its own keys; every key is a field, with its
+docstring as documentation. This module reads TOML, resolves keys and types, and reports unknown
+keys, wrong types and values out of range as one :class:`~exarl.errors.ConfigError` naming the
+key (and the nearest valid key for a typo).
 """
 
 from __future__ import annotations
@@ -16,8 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from exarl.agent_settings import AgentConfig
+from exarl.agents import AgentConfig, settings_problems
+from exarl.envs import EnvConfig
 from exarl.errors import ConfigError, cut, did_you_mean, shown
+from exarl.policies import PolicyConfig
+from exarl.trainer import TrainConfig
 
 INT64 = 2**63
 """Every integer key lies in [-2**63, 2**63) (what TOML and numpy hold), seeds in [0, 2**63)."""
@@ -25,85 +31,12 @@ MAX_SIZE = 1_000_000
 """Upper bound of the counts that size arrays or env pools (directions, episodes, batch)."""
 MAX_POOL = 100_000
 """Upper bound of the env copies one process steps together: (train.batch or 2N) x episodes."""
-MAX_HIDDEN_WEIGHTS = 100_000_000
-"""Upper bound of the weights between hidden layers (8 bytes each, per candidate)."""
-
-
-# Every field's docstring documents its key: the first paragraph is its row in README.md's
-# configuration tables (see :func:`config_tables`, checked by tests/test_config_docs.py), written
-# in Markdown; later paragraphs are details for the code's readers.
-
-@dataclass
-class EnvConfig:
-    id: str = "Pendulum-v1"
-    """Gymnasium id, an exarl env id (`exarl envs`) or a `module:Class` entry point"""
-    kwargs: dict = field(default_factory=dict)
-    """keyword arguments passed to the environment's constructor"""
-    max_episode_steps: int = 0
-    """episode step limit; 0 keeps the environment's own limit"""
-
-
-@dataclass
-class PolicyConfig:
-    kind: str = "mlp"
-    """`linear`, `mlp` or `lstm`"""
-    hidden: list[int] = field(default_factory=lambda: [16])
-    """hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear"""
-    activation: str = "tanh"
-    """hidden activation of mlp: `tanh` or `relu`"""
-    bias: bool = True
-    """whether layers have a bias (the linear policy of Mania et al. has none)"""
-    squash: str = "tanh"
-    """Box actions: `tanh` squashes outputs into the bounds (output 0 = the middle), `clip` clips
-    them (output 0 = action 0 when the bounds hold it: zero parameters do nothing)"""
-
-
-@dataclass
-class TrainConfig:
-    iterations: int = 100
-    """number of iterations (ask, rollouts, tell)"""
-    max_env_steps: int = 0
-    """stop once this many training env steps are done; 0 = no step budget"""
-    seed: int = 0
-    """one seed reproduces the whole run (directions, env seeds, init)"""
-    eval_every: int = 10
-    """evaluate the current policy every this many iterations (0 = only at the end)"""
-    eval_episodes: int = 5
-    """episodes per evaluation"""
-    checkpoint_every: int = 10
-    """write a checkpoint every this many iterations (and always at the end)"""
-    keep_checkpoints: int = 3
-    """number of most recent checkpoints kept"""
-    batch: int = 0
-    """candidates stepped together in one process (0 = all of this actor's candidates: its block
-    under sync, its task under async/rma)"""
-    workflow: str = "sync"
-    """`sync`, `async` or `rma` (the latter two need MPI ranks: a learner and ≥ 1 actor)"""
-    procs_per_env: int = 1
-    """MPI ranks per environment (the env constructor gets the group communicator as `comm`)
-
-    Groups of this many ranks run one env; the group's first rank is the actor."""
-    max_staleness: int = 0
-    """async/rma: accept results computed at θ_{j−s}, s ≤ this (0 = exact: the serial algorithm)
-
-    With s > 0 idle actors start the next iterations' candidates around the current theta
-    instead of waiting for the slowest rollout of this one."""
-    task_size: int = 0
-    """async/rma: candidates per task (0 = adaptive: about 2N / (4 × actors), larger while tasks
-    would last under 2 ms)
-
-    Grown up to 2N / actors; with max_staleness > 0 always whole antithetic pairs, so a +/- pair
-    is evaluated at one theta."""
-    task_timeout_s: float = 0.0
-    """MPI workflows: stop cleanly, naming rank and task, if a task takes longer (0 = no limit)"""
-    blas_threads: int = 1
-    """BLAS/OpenMP threads of every training process (0 = the libraries' defaults)
-
-    Small matrix products run fastest on one, and MPI ranks should not fight over cores."""
 
 
 @dataclass
 class Config:
+    """A run's settings: one section per component, each defined (and checked) by its owner."""
+
     env: EnvConfig = field(default_factory=EnvConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -111,50 +44,20 @@ class Config:
 
     def validate(self) -> Config:
         """Check ranges and choices; raise ConfigError naming every bad key at once."""
-        from exarl.policies import SQUASHES  # imports gymnasium: not at import time
-
-        a, t, p = self.agent, self.train, self.policy
+        a, t = self.agent, self.train
         problems = self._number_problems()
         if problems:  # NaN, inf or out-of-range integers: the range checks below would mislead
             raise ConfigError("; ".join(problems))
         pool = (t.batch or 2 * a.n_directions) * a.episodes_per_candidate
-        hidden_weights = sum(x * y for x, y in zip(p.hidden, p.hidden[1:])) if p.kind != "linear" else 0
         problems = [
-            *a.problems(MAX_SIZE),
+            *settings_problems(a, MAX_SIZE),
             (pool > MAX_POOL and a.n_directions <= MAX_SIZE and a.episodes_per_candidate <= MAX_SIZE
              and t.batch <= MAX_SIZE,
              f"(train.batch or 2 x agent.n_directions) x agent.episodes_per_candidate = {pool:,} env copies in "
              f"one process: at most {MAX_POOL:,} (set train.batch to step fewer candidates together)"),
-            (p.kind not in ("linear", "mlp", "lstm"), f"policy.kind = {p.kind!r} must be linear, mlp or lstm"),
-            (p.squash not in SQUASHES, f"policy.squash = {p.squash!r} must be one of {', '.join(SQUASHES)}"),
-            (p.activation not in ("tanh", "relu"), f"policy.activation = {p.activation!r} must be tanh or relu"),
-            (p.kind in ("mlp", "lstm") and (not p.hidden or min(p.hidden) < 1),
-             f"policy.hidden = {shown(p.hidden)} must be a non-empty list of positive sizes"),
-            (p.kind in ("mlp", "lstm") and hidden_weights > MAX_HIDDEN_WEIGHTS,
-             f"policy.hidden = {shown(p.hidden)} has {hidden_weights:,} weights between hidden layers: "
-             f"at most {MAX_HIDDEN_WEIGHTS:,}"),
-            (t.iterations < 0, "train.iterations must be >= 0"),
-            (t.seed < 0, f"train.seed = {t.seed} must be >= 0"),
-            (t.max_env_steps < 0, "train.max_env_steps must be >= 0"),
-            (t.eval_every < 0, "train.eval_every must be >= 0"),
-            (t.eval_episodes < 1, "train.eval_episodes must be >= 1"),
-            (t.eval_episodes > MAX_SIZE, f"train.eval_episodes = {t.eval_episodes} must be <= {MAX_SIZE:,}"),
-            (t.checkpoint_every < 1, "train.checkpoint_every must be >= 1"),
-            (t.keep_checkpoints < 1, "train.keep_checkpoints must be >= 1"),
-            (t.batch < 0, "train.batch must be >= 0"),
-            (t.batch > MAX_SIZE, f"train.batch = {t.batch} must be <= {MAX_SIZE:,}"),
-            (t.workflow not in ("sync", "async", "rma"), f"train.workflow = {t.workflow!r} must be sync, async or rma"),
-            (t.procs_per_env < 1, f"train.procs_per_env = {t.procs_per_env} must be >= 1"),
-            (t.procs_per_env > MAX_SIZE, f"train.procs_per_env = {t.procs_per_env} must be <= {MAX_SIZE:,}"),
-            (t.max_staleness < 0, f"train.max_staleness = {t.max_staleness} must be >= 0"),
-            (t.max_staleness > 0 and t.workflow == "sync",
-             f"train.max_staleness = {t.max_staleness} needs workflow async or rma (sync is exact)"),
-            (t.task_size < 0, f"train.task_size = {t.task_size} must be >= 0"),
-            (t.task_size > MAX_SIZE, f"train.task_size = {t.task_size} must be <= {MAX_SIZE:,}"),
-            (t.task_timeout_s < 0, f"train.task_timeout_s = {t.task_timeout_s} must be >= 0"),
-            (t.blas_threads < 0, f"train.blas_threads = {t.blas_threads} must be >= 0"),
-            (t.blas_threads > 1024, f"train.blas_threads = {t.blas_threads} must be <= 1024"),
-            (self.env.max_episode_steps < 0, "env.max_episode_steps must be >= 0"),
+            *self.policy.problems(),
+            *t.problems(MAX_SIZE),
+            *self.env.problems(),
         ]
         bad = [msg for failed, msg in problems if failed]
         if bad:

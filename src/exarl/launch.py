@@ -1,8 +1,9 @@
 """``exarl train ... -n P``: start the MPI job ourselves.
 
 The command re-executes itself as ``mpiexec -n P python -m mpi4py -m exarl.cli train ...`` with
-the same arguments minus ``-n``. Running under ``python -m mpi4py`` makes an exception on any
-rank abort the whole job instead of leaving the other ranks waiting forever.
+the same arguments; each rank knows it is one of the job's (:func:`must_launch`) and runs.
+Running under ``python -m mpi4py`` makes an exception on any rank abort the whole job instead
+of leaving the other ranks waiting forever.
 
 The ``mpiexec`` used is ``$EXARL_MPIEXEC`` if set, else the one on PATH (in a venv with the
 ``mpich`` wheel: that wheel's Hydra). On a cluster, launch with the site's launcher instead
@@ -20,7 +21,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-from exarl.config import Config
 from exarl.errors import ConfigError
 from exarl.workflows import beacon
 from exarl.workflows.comm import check_launch
@@ -29,19 +29,10 @@ KNOWN_CODES = (0, 1, 2, 130)
 """Exit codes exarl itself returns (see exarl.cli)."""
 
 
-def strip_procs(argv: list[str]) -> list[str]:
-    """``argv`` without ``-n P`` / ``-nP`` / ``--procs P`` / ``--procs=P``."""
-    out, skip = [], False
-    for arg in argv:
-        if skip:
-            skip = False
-        elif arg in ("-n", "--procs"):
-            skip = True
-        elif arg.startswith("--procs=") or (arg.startswith("-n") and arg[2:].isdigit()):
-            continue
-        else:
-            out.append(arg)
-    return out
+def must_launch(procs: int | None) -> bool:
+    """Whether ``exarl train -n procs`` has to start the MPI job: it was given ``-n`` and is not
+    already one of the ranks :func:`launch` started."""
+    return procs is not None and beacon.JOB_DIR_VAR not in os.environ
 
 
 def mpiexec_command(procs: int) -> list[str]:
@@ -57,10 +48,11 @@ def mpiexec_command(procs: int) -> list[str]:
     return [*launcher.split(), "-n", str(procs)]
 
 
-def launch(config: Config, procs: int, argv: list[str]) -> int:
-    """Run ``exarl`` with ``argv`` (minus ``-n``) on ``procs`` ranks; returns the job's exit code."""
-    check_launch(config, procs)
-    cmd = mpiexec_command(procs) + [sys.executable, "-m", "mpi4py", "-m", "exarl.cli", *strip_procs(argv)]
+def launch(workflow: str, procs_per_env: int, procs: int, argv: list[str]) -> int:
+    """Run ``exarl`` with ``argv`` on ``procs`` ranks (``workflow`` with ``procs_per_env`` ranks per
+    env); returns the job's exit code."""
+    check_launch(workflow, procs_per_env, procs)
+    cmd = mpiexec_command(procs) + [sys.executable, "-m", "mpi4py", "-m", "exarl.cli", *argv]
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the ranks; rank 0 checkpoints
     with tempfile.TemporaryDirectory(prefix="exarl-job-") as job_dir:
         try:

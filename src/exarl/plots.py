@@ -20,7 +20,7 @@ def learning_curve(runs: Sequence[str | Path], out: str | Path, title: str | Non
     fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
     for i, path in enumerate(runs):
         run = RunDir.open(path)
-        rows = run.metrics()
+        rows = run.metrics.rows()
         colour = f"C{i % 10}"
         label = run.path.name if len(runs) > 1 else ""
         steps = [r["env_steps"] for r in rows]
@@ -65,7 +65,7 @@ def learning_curve_bands(runs: Sequence[str | Path], out: str | Path, title: str
     for i, (name, members) in enumerate(seed_groups(runs).items()):
         curves = []
         for run in members:
-            rows = [(r["iteration"], r["eval_return"]) for r in run.metrics() if r.get("eval_return") is not None]
+            rows = [(r["iteration"], r["eval_return"]) for r in run.metrics.rows() if r.get("eval_return") is not None]
             curves.append(dict(rows))
         iterations = sorted(set.intersection(*(set(c) for c in curves)))
         values = np.array([[c[j] for j in iterations] for c in curves])

@@ -16,10 +16,12 @@ the logits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
+
+from exarl.errors import shown
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,13 @@ class Policy:
     @property
     def n_params(self) -> int:
         return self.layout.size
+
+    def initial_params(self, init: str, rng: np.random.Generator) -> np.ndarray:
+        """(P,) starting parameters: ``zero``, ``random`` (weights N(0, 1/fan_in), biases 0) or
+        ``random-output0`` (random, with a zero output layer: the policy starts at output 0)."""
+        if init == "zero":
+            return np.zeros(self.n_params)
+        return self.layout.init(rng, self.output_blocks if init == "random-output0" else ())
 
     def spec(self) -> dict:
         """What it takes to rebuild this policy (saved with policy.npz)."""
@@ -240,7 +249,11 @@ def make_policy(kind: str, obs_dim: int, out_dim: int, hidden=(16,), activation:
         return MLP(obs_dim, out_dim, list(hidden), activation=activation, bias=bias)
     if kind == "lstm":
         return LSTM(obs_dim, out_dim, list(hidden), bias=bias)
-    raise ValueError(f"unknown policy kind {kind!r}: choose linear, mlp or lstm")
+    raise ValueError(f"unknown policy kind {kind!r}: choose {', '.join(KINDS)}")
+
+
+KINDS = ("linear", "mlp", "lstm")
+"""The policies :func:`make_policy` builds."""
 
 
 SQUASHES = ("tanh", "clip")
@@ -292,3 +305,47 @@ class ActionHead:
         dtype = np.dtype(spec.get("dtype", "float32"))
         box = gym.spaces.Box(np.array(spec["low"], dtype=dtype), np.array(spec["high"], dtype=dtype), dtype=dtype)
         return cls(box, spec.get("squash", "tanh"))
+
+
+MAX_HIDDEN_WEIGHTS = 100_000_000
+"""Upper bound of the weights between hidden layers (8 bytes each, per candidate)."""
+
+
+# Every field's docstring documents its key (its first paragraph is the key's row in README.md's
+# configuration table, :func:`exarl.config.config_table`).
+@dataclass
+class PolicyConfig:
+    """The policy's settings: the ``[policy]`` section."""
+
+    kind: str = "mlp"
+    """`linear`, `mlp` or `lstm`"""
+    hidden: list[int] = field(default_factory=lambda: [16])
+    """hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear"""
+    activation: str = "tanh"
+    """hidden activation of mlp: `tanh` or `relu`"""
+    bias: bool = True
+    """whether layers have a bias (the linear policy of Mania et al. has none)"""
+    squash: str = "tanh"
+    """Box actions: `tanh` squashes outputs into the bounds (output 0 = the middle), `clip` clips
+    them (output 0 = action 0 when the bounds hold it: zero parameters do nothing)"""
+
+    def problems(self) -> list[tuple[bool, str]]:
+        """``(is wrong, message)`` of every check of these settings."""
+        deep = self.kind in ("mlp", "lstm")
+        weights = sum(x * y for x, y in zip(self.hidden, self.hidden[1:])) if deep else 0
+        return [
+            (self.kind not in KINDS, f"policy.kind = {self.kind!r} must be linear, mlp or lstm"),
+            (self.squash not in SQUASHES, f"policy.squash = {self.squash!r} must be one of {', '.join(SQUASHES)}"),
+            (self.activation not in ACTIVATIONS,
+             f"policy.activation = {self.activation!r} must be {' or '.join(ACTIVATIONS)}"),
+            (deep and (not self.hidden or min(self.hidden) < 1),
+             f"policy.hidden = {shown(self.hidden)} must be a non-empty list of positive sizes"),
+            (deep and weights > MAX_HIDDEN_WEIGHTS,
+             f"policy.hidden = {shown(self.hidden)} has {weights:,} weights between hidden layers: "
+             f"at most {MAX_HIDDEN_WEIGHTS:,}"),
+        ]
+
+    def build(self, obs_space: gym.Space, action_space: gym.Space) -> tuple[Policy, ActionHead]:
+        """The policy these settings describe for these spaces, and the head mapping its outputs to actions."""
+        head = ActionHead(action_space, self.squash)
+        return make_policy(self.kind, obs_space.shape[0], head.out_dim, self.hidden, self.activation, self.bias), head

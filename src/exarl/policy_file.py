@@ -23,18 +23,18 @@ from exarl.normalizer import ObsNormalizer
 __all__ = ["policy_meta", "write_policy_file", "read_policy_file", "build_policy"]
 
 
-def policy_meta(config, policy, head, iteration: int, env_steps: int) -> dict:
-    """The ``meta`` table of a policy trained with ``config`` (its ``policy`` and action ``head``)."""
+def policy_meta(env, policy, head) -> dict:
+    """The ``meta`` table of a policy file for ``policy`` and its action ``head`` trained on ``env``
+    (an :class:`~exarl.envs.EnvConfig`); the trainer adds the ``iteration`` and ``env_steps`` it is
+    saved at."""
     from exarl._version import __version__
 
     return {
         "exarl_version": __version__,
-        "env": {"id": config.env.id, "kwargs": config.env.kwargs, "max_episode_steps": config.env.max_episode_steps},
+        "env": {"id": env.id, "kwargs": env.kwargs, "max_episode_steps": env.max_episode_steps},
         "policy": policy.spec(),
         "obs_dim": policy.obs_dim,
         "action": head.spec(),
-        "iteration": iteration,
-        "env_steps": env_steps,
     }
 
 

@@ -11,15 +11,15 @@ import sys
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from exarl.config import Config
+from exarl.trainer import TrainConfig
 
 
 class TrainingProgress:
     """Context manager; ``update(row)`` takes one metrics row per iteration."""
 
-    def __init__(self, config: Config, enabled: bool = True):
-        self.total = config.train.iterations
-        self.max_steps = config.train.max_env_steps
+    def __init__(self, settings: TrainConfig, enabled: bool = True):
+        self.total = settings.iterations
+        self.max_steps = settings.max_env_steps
         self.console = Console(stderr=True)
         self.enabled = enabled
         self.live = enabled and self.console.is_terminal

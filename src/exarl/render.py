@@ -20,8 +20,7 @@ import numpy as np
 
 from exarl import seeding
 from exarl.api import LoadedPolicy
-from exarl.config import EnvConfig
-from exarl.envs import EXARL_ENVS, resolve
+from exarl.envs import EXARL_ENVS, EnvConfig, resolve
 from exarl.errors import EnvError, cut
 
 FORMATS = (".gif", ".png")

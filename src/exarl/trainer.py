@@ -1,4 +1,9 @@
-"""The training loop: ask -> workflow -> tell, with metrics, evaluation and checkpoints."""
+"""The training loop: ask -> workflow -> tell, with metrics, evaluation and checkpoints.
+
+The trainer is handed everything it drives, built once (:mod:`exarl.session`): the agent, the
+workflow, the run directory, its own settings (:class:`TrainConfig`, the ``[train]`` section)
+and the policy file's description of the policy.
+"""
 
 from __future__ import annotations
 
@@ -10,17 +15,85 @@ from pathlib import Path
 
 import numpy as np
 
-from exarl import seeding
-from exarl.actor import Actor, build_policy, probe_spaces
-from exarl.agents import SearchState, make_agent
-from exarl.config import Config
+from exarl.agents import SearchState
 from exarl.jobs import Agent, EvalSpec
-from exarl.policy_file import policy_meta
-from exarl.runs import Checkpoint, RunDir
-from exarl.threads import pin_blas_threads
-from exarl.workflows.base import Workflow
+from exarl.runs import RunDir
+from exarl.workflows import WORKFLOWS, Workflow
 from exarl.workflows.comm import WorkerError
-from exarl.workflows.sync import LocalSync
+
+
+# Every field's docstring documents its key (its first paragraph is the key's row in README.md's
+# configuration table, :func:`exarl.config.config_table`).
+@dataclass
+class TrainConfig:
+    """The trainer's settings, and the workflow's it starts: the ``[train]`` section."""
+
+    iterations: int = 100
+    """number of iterations (ask, rollouts, tell)"""
+    max_env_steps: int = 0
+    """stop once this many training env steps are done; 0 = no step budget"""
+    seed: int = 0
+    """one seed reproduces the whole run (directions, env seeds, init)"""
+    eval_every: int = 10
+    """evaluate the current policy every this many iterations (0 = only at the end)"""
+    eval_episodes: int = 5
+    """episodes per evaluation"""
+    checkpoint_every: int = 10
+    """write a checkpoint every this many iterations (and always at the end)"""
+    keep_checkpoints: int = 3
+    """number of most recent checkpoints kept"""
+    batch: int = 0
+    """candidates stepped together in one process (0 = all of this actor's candidates: its block
+    under sync, its task under async/rma)"""
+    workflow: str = "sync"
+    """`sync`, `async` or `rma` (the latter two need MPI ranks: a learner and ≥ 1 actor)"""
+    procs_per_env: int = 1
+    """MPI ranks per environment (the env constructor gets the group communicator as `comm`)
+
+    Groups of this many ranks run one env; the group's first rank is the actor."""
+    max_staleness: int = 0
+    """async/rma: accept results computed at θ_{j−s}, s ≤ this (0 = exact: the serial algorithm)
+
+    With s > 0 idle actors start the next iterations' candidates around the current theta
+    instead of waiting for the slowest rollout of this one."""
+    task_size: int = 0
+    """async/rma: candidates per task (0 = adaptive: about 2N / (4 × actors), larger while tasks
+    would last under 2 ms)
+
+    Grown up to 2N / actors; with max_staleness > 0 always whole antithetic pairs, so a +/- pair
+    is evaluated at one theta."""
+    task_timeout_s: float = 0.0
+    """MPI workflows: stop cleanly, naming rank and task, if a task takes longer (0 = no limit)"""
+    blas_threads: int = 1
+    """BLAS/OpenMP threads of every training process (0 = the libraries' defaults)
+
+    Small matrix products run fastest on one, and MPI ranks should not fight over cores."""
+
+    def problems(self, max_size: int) -> list[tuple[bool, str]]:
+        """``(is wrong, message)`` of every check of these settings; counts at most ``max_size``."""
+        return [
+            (self.iterations < 0, "train.iterations must be >= 0"),
+            (self.seed < 0, f"train.seed = {self.seed} must be >= 0"),
+            (self.max_env_steps < 0, "train.max_env_steps must be >= 0"),
+            (self.eval_every < 0, "train.eval_every must be >= 0"),
+            (self.eval_episodes < 1, "train.eval_episodes must be >= 1"),
+            (self.eval_episodes > max_size, f"train.eval_episodes = {self.eval_episodes} must be <= {max_size:,}"),
+            (self.checkpoint_every < 1, "train.checkpoint_every must be >= 1"),
+            (self.keep_checkpoints < 1, "train.keep_checkpoints must be >= 1"),
+            (self.batch < 0, "train.batch must be >= 0"),
+            (self.batch > max_size, f"train.batch = {self.batch} must be <= {max_size:,}"),
+            (self.workflow not in WORKFLOWS, f"train.workflow = {self.workflow!r} must be sync, async or rma"),
+            (self.procs_per_env < 1, f"train.procs_per_env = {self.procs_per_env} must be >= 1"),
+            (self.procs_per_env > max_size, f"train.procs_per_env = {self.procs_per_env} must be <= {max_size:,}"),
+            (self.max_staleness < 0, f"train.max_staleness = {self.max_staleness} must be >= 0"),
+            (self.max_staleness > 0 and self.workflow == "sync",
+             f"train.max_staleness = {self.max_staleness} needs workflow async or rma (sync is exact)"),
+            (self.task_size < 0, f"train.task_size = {self.task_size} must be >= 0"),
+            (self.task_size > max_size, f"train.task_size = {self.task_size} must be <= {max_size:,}"),
+            (self.task_timeout_s < 0, f"train.task_timeout_s = {self.task_timeout_s} must be >= 0"),
+            (self.blas_threads < 0, f"train.blas_threads = {self.blas_threads} must be >= 0"),
+            (self.blas_threads > 1024, f"train.blas_threads = {self.blas_threads} must be <= 1024"),
+        ]
 
 
 @dataclass
@@ -45,62 +118,37 @@ class Run:
 
 
 #: Called after every iteration with its metrics row, and with those of the keyword arguments
-#: ``state`` (the :class:`SearchState`), ``run`` (the :class:`RunDir`) and ``trainer`` that it
+#: ``state`` (the :class:`SearchState`), ``run_dir`` (the :class:`RunDir`) and ``trainer`` that it
 #: names (all if it takes ``**kwargs``); returning ``False`` stops the run cleanly (SB3's
 #: ``on_step`` convention).
 Callback = Callable[..., "bool | None"]
+CALLBACK_KEYWORDS = ("state", "run_dir", "trainer")
 
 
 class Trainer:
-    """Drives one run; ``callbacks`` (:data:`Callback`) after every iteration, in order."""
+    """Drives one run of ``agent`` over ``workflow`` into ``run_dir``; ``callbacks``
+    (:data:`Callback`) after every iteration, in order. ``policy_meta``: the policy file's
+    description of the policy (:func:`exarl.policy_file.policy_meta`); ``fixed_eval_seeds``:
+    evaluation episode e starts from env seed e (the agent's ``env_seeds = "fixed"``)."""
 
-    def __init__(self, config: Config, workflow: Workflow | None = None, callbacks: Sequence[Callback] = ()):
-        self.config = config
-        pin_blas_threads(config.train.blas_threads)
-        self.policy, self.head = build_policy(config, *probe_spaces(config.env))
-        self.agent: Agent = make_agent(config, self.policy.n_params)
-        if workflow is None:
-            workflow = LocalSync(Actor(config, config.train.batch or self.agent.size))
-        self.workflow = workflow
+    def __init__(self, agent: Agent, workflow: Workflow, run_dir: RunDir, settings: TrainConfig, policy_meta: dict,
+                 callbacks: Sequence[Callback] = (), fixed_eval_seeds: bool = False):
+        self.agent, self.workflow, self.run_dir, self.settings = agent, workflow, run_dir, settings
+        self.policy_meta, self.fixed_eval_seeds = policy_meta, fixed_eval_seeds
         self.callbacks = [(cb, _keywords(cb)) for cb in callbacks]
 
-    def initial_state(self) -> SearchState:
-        a, seed = self.config.agent, self.config.train.seed
-        if a.init == "zero":
-            theta0 = np.zeros(self.policy.n_params)
-        else:  # random, or random with a zero output layer: the initial policy outputs 0
-            zero = self.policy.output_blocks if a.init == "random-output0" else ()
-            theta0 = self.policy.layout.init(seeding.generator(seed, seeding.INIT), zero)
-        return self.agent.init(theta0, self.policy.obs_dim)
-
-    def resume_checkpoint(self, run: RunDir) -> Checkpoint:
-        """The checkpoint ``run`` resumes from: the newest readable one of this config's policy and
-        env (newer damaged or foreign ones are listed in its ``skipped``); RunDirError if none is."""
-        return run.latest_checkpoint(self.policy.n_params, self.policy.obs_dim)
-
-    def resume_state(self, ckpt: Checkpoint | None = None) -> tuple[SearchState, float]:
-        ckpt = ckpt or self.resume_checkpoint(self.run_dir)
-        self.run_dir.truncate_metrics(ckpt.state.iteration)
-        return ckpt.state, ckpt.wall_time_s
-
     def _done(self, state: SearchState) -> bool:
-        t = self.config.train
+        t = self.settings
         return state.iteration >= t.iterations or (t.max_env_steps > 0 and state.env_steps >= t.max_env_steps)
 
     def _eval_due(self, state: SearchState) -> bool:
-        every = self.config.train.eval_every
+        every = self.settings.eval_every
         return self._done(state) or (every > 0 and state.iteration % every == 0)
 
-    def train(self, run: RunDir, resume: bool | Checkpoint = False) -> Run:
-        """Train into ``run``, continuing its last usable checkpoint if ``resume`` (or the
-        checkpoint given, from :meth:`resume_checkpoint`)."""
-        self.run_dir = run
-        t = self.config.train
-        if resume:
-            state, wall0 = self.resume_state(resume if isinstance(resume, Checkpoint) else None)
-        else:
-            state, wall0 = self.initial_state(), 0.0
-        start = time.perf_counter() - wall0
+    def train(self, state: SearchState, wall_time_s: float = 0.0) -> Run:
+        """Train from ``state`` (``wall_time_s`` already spent on it) to the end of the run."""
+        t, run_dir = self.settings, self.run_dir
+        start = time.perf_counter() - wall_time_s
         interrupted = stopped = False
         try:
             try:
@@ -118,26 +166,26 @@ class Trainer:
                     row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
                                rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2)
                     self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
-                    self.run_dir.append_metrics(row)
+                    run_dir.metrics.append(row)
                     if state.iteration % t.checkpoint_every == 0:
-                        self.run_dir.save_checkpoint(state, t3 - start, t.keep_checkpoints)
+                        run_dir.checkpoints.save(state, t3 - start, t.keep_checkpoints)
                     if self._callbacks_stop(row, state):
                         stopped = True
                         break
             except KeyboardInterrupt:
                 interrupted = True
             except WorkerError:  # an actor failed: keep the last complete iteration, then report
-                self.run_dir.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
+                run_dir.checkpoints.save(state, time.perf_counter() - start, t.keep_checkpoints)
                 raise
-            self.run_dir.save_checkpoint(state, time.perf_counter() - start, t.keep_checkpoints)
+            run_dir.checkpoints.save(state, time.perf_counter() - start, t.keep_checkpoints)
             self.save_policy(state)
         finally:
-            self.run_dir.close()  # the metrics and timing files it kept open
-        return Run(self.run_dir.path, state, self.run_dir.metrics(), interrupted, stopped)
+            run_dir.metrics.close()  # the metrics and timing files it kept open
+        return Run(run_dir.path, state, run_dir.metrics.rows(), interrupted, stopped)
 
     def _callbacks_stop(self, row: dict, state: SearchState) -> bool:
         """Call every callback on ``row``; did one return False?"""
-        offered = {"state": state, "run": self.run_dir, "trainer": self}
+        offered = {"state": state, "run_dir": self.run_dir, "trainer": self}
         answers = [cb(dict(row), **{k: offered[k] for k in names}) for cb, names in self.callbacks]
         return any(a is False for a in answers)
 
@@ -147,33 +195,33 @@ class Trainer:
         if take is None:
             return
         rows = take(iteration, wall_s, update_s)
-        self.run_dir.append_timing(rows)
+        self.run_dir.metrics.append_timing(rows)
         learner = next(r for r in rows if r["rank"] == 0)
         actors = [r for r in rows if r["role"] != "learner"]
         row.update(comm_s=learner["comm_s"], idle_s=learner["idle_s"],
                    utilization=float(np.mean([r["utilization"] for r in actors])) if actors else 0.0)
 
+    def eval_spec(self, state: SearchState) -> EvalSpec:
+        """The evaluation of ``state``'s theta itself: ``eval_episodes`` seeded episodes."""
+        t = self.settings
+        return EvalSpec(state.theta, self.agent.normalizer(state), t.seed, state.iteration, t.eval_episodes,
+                        fixed_seeds=self.fixed_eval_seeds)
+
     def evaluate(self, state: SearchState) -> np.ndarray:
-        """Returns of theta itself on ``eval_episodes`` seeded episodes (no normalizer update)."""
-        t = self.config.train
-        spec = EvalSpec(state.theta, self.agent.normalizer(state), t.seed, state.iteration, t.eval_episodes,
-                        fixed_seeds=self.config.agent.env_seeds == "fixed")
-        return self.workflow.evaluate(spec)
+        """Returns of theta itself on its evaluation episodes (no normalizer update)."""
+        return self.workflow.evaluate(self.eval_spec(state))
 
     def save_policy(self, state: SearchState) -> None:
-        meta = policy_meta(self.config, self.policy, self.head, state.iteration, state.env_steps)
+        meta = {**self.policy_meta, "iteration": state.iteration, "env_steps": state.env_steps}
         self.run_dir.save_policy(state.theta, self.agent.normalizer(state), meta)
-
-    def close(self) -> None:
-        self.workflow.close()
 
 
 def _keywords(callback: Callback) -> tuple[str, ...]:
-    """The keyword arguments (state, run, trainer) ``callback`` takes."""
+    """The keyword arguments (:data:`CALLBACK_KEYWORDS`) ``callback`` takes."""
     try:
         params = inspect.signature(callback).parameters.values()
     except (TypeError, ValueError):  # a builtin without a signature: the row alone
         return ()
     if any(p.kind is p.VAR_KEYWORD for p in params):
-        return ("state", "run", "trainer")
-    return tuple(p.name for p in params if p.name in ("state", "run", "trainer"))
+        return CALLBACK_KEYWORDS
+    return tuple(p.name for p in params if p.name in CALLBACK_KEYWORDS)

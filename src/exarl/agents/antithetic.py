@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from exarl import seeding
-from exarl.agent_settings import ENV_SEEDINGS, AgentConfig
+from exarl.agents.settings import ENV_SEEDINGS, AgentConfig
 from exarl.errors import AllCandidatesFailed, NonFiniteUpdate
 from exarl.jobs import Packer, Results
 from exarl.normalizer import ObsNormalizer, RunningStats
@@ -60,7 +60,7 @@ class Candidates:
     episodes: int
     reward_shift: float
     env_seeds: str = "pair"
-    """How episodes are seeded, one of :data:`~exarl.agent_settings.ENV_SEEDINGS`."""
+    """How episodes are seeded, one of :data:`~exarl.agents.settings.ENV_SEEDINGS`."""
 
     @property
     def size(self) -> int:
@@ -76,7 +76,7 @@ class Candidates:
         return self.theta + signs * self.noise * deltas[[row[k] for k in ks]]
 
     def episode_seeds(self, indices, episode: int) -> list[int]:
-        """Env seed of each candidate for one episode (see :data:`~exarl.agent_settings.ENV_SEEDINGS`)."""
+        """Env seed of each candidate for one episode (see :data:`~exarl.agents.settings.ENV_SEEDINGS`)."""
         if self.env_seeds == "fixed":
             return [episode] * len(indices)
         ks = [0 if self.env_seeds == "iteration" else int(c) // 2 for c in indices]

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from exarl import seeding
-from exarl.agent_settings import ENV_SEEDINGS
 from exarl.agents.antithetic import AntitheticSearch, Candidates, SearchState
+from exarl.agents.settings import ENV_SEEDINGS
 from exarl.jobs import Results
 
 ARSState = SearchState

@@ -11,14 +11,31 @@ import importlib
 import inspect
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 
-from exarl.config import EnvConfig
 from exarl.envs.pool import ListPool, Pool
 from exarl.errors import EnvError, cut, did_you_mean, one_line
+
+
+# Every field's docstring documents its key (its first paragraph is the key's row in README.md's
+# configuration table, :func:`exarl.config.config_table`).
+@dataclass
+class EnvConfig:
+    """The environment's settings: the ``[env]`` section."""
+
+    id: str = "Pendulum-v1"
+    """Gymnasium id, an exarl env id (`exarl envs`) or a `module:Class` entry point"""
+    kwargs: dict = field(default_factory=dict)
+    """keyword arguments passed to the environment's constructor"""
+    max_episode_steps: int = 0
+    """episode step limit; 0 keeps the environment's own limit"""
+
+    def problems(self) -> list[tuple[bool, str]]:
+        """``(is wrong, message)`` of every check of these settings (the id is checked when the env is built)."""
+        return [(self.max_episode_steps < 0, "env.max_episode_steps must be >= 0")]
 
 
 @dataclass(frozen=True)
@@ -112,6 +129,15 @@ def make_pool(config: EnvConfig, k: int, comm: Any = None) -> Pool:
         pool = ListPool([_make_one(ctor, config, kwargs, check=(i == 0)) for i in range(k)])
     check_spaces(pool, config.id)
     return pool
+
+
+def probe_spaces(config: EnvConfig) -> tuple[gym.Space, gym.Space]:
+    """Observation and action space of the configured env (builds one copy, checks them)."""
+    pool = make_pool(config, 1)
+    try:
+        return pool.observation_space, pool.action_space
+    finally:
+        pool.close()
 
 
 def _make_one(ctor: Any, config: EnvConfig, kwargs: dict, check: bool) -> gym.Env:

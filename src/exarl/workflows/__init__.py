@@ -6,3 +6,6 @@ them on the ranks of an MPI job. Nothing here imports the actor (or gymnasium).
 """
 
 from exarl.workflows.base import Workflow, blocks  # noqa: F401  (benchmarks/scaling.py imports blocks from here)
+
+WORKFLOWS = ("sync", "async", "rma")
+"""The values of ``train.workflow``."""

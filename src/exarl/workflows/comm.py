@@ -21,7 +21,6 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from exarl.config import Config
 from exarl.errors import ConfigError, ExarlError
 from exarl.workflows.bell import Bell
 
@@ -58,19 +57,18 @@ def world() -> Any | None:
     return MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
 
 
-def check_launch(config: Config, procs: int) -> None:
-    """Raise ConfigError if ``procs`` ranks cannot run ``config``'s workflow."""
-    t = config.train
+def check_launch(workflow: str, procs_per_env: int, procs: int) -> None:
+    """Raise ConfigError if ``procs`` ranks cannot run ``workflow`` with ``procs_per_env`` ranks per env."""
     if procs < 1:
         raise ConfigError(f"-n {procs}: the number of MPI ranks must be >= 1")
-    if t.workflow in ("async", "rma") and procs < 2:
-        raise ConfigError(f"train.workflow = {t.workflow!r} needs >= 2 MPI ranks (a learner and an actor), "
+    if workflow in ("async", "rma") and procs < 2:
+        raise ConfigError(f"train.workflow = {workflow!r} needs >= 2 MPI ranks (a learner and an actor), "
                           f"got {procs}: use -n 2 or more, or --workflow sync")
-    actor_ranks = procs if t.workflow == "sync" else procs - 1
-    if actor_ranks % t.procs_per_env:
-        raise ConfigError(f"train.procs_per_env = {t.procs_per_env} does not divide the {actor_ranks} actor ranks "
-                          f"of {procs} ranks with workflow {t.workflow!r}"
-                          + ("" if t.workflow == "sync" else " (rank 0 is the learner)"))
+    actor_ranks = procs if workflow == "sync" else procs - 1
+    if actor_ranks % procs_per_env:
+        raise ConfigError(f"train.procs_per_env = {procs_per_env} does not divide the {actor_ranks} actor ranks "
+                          f"of {procs} ranks with workflow {workflow!r}"
+                          + ("" if workflow == "sync" else " (rank 0 is the learner)"))
 
 
 @dataclass
@@ -91,12 +89,18 @@ class Layout:
         """A group rank that only helps its leader's env."""
         return not self.is_learner and not self.is_actor
 
+    @property
+    def acts(self) -> bool:
+        """Whether this rank runs an actor's env copies (an actor, a group member, or the sync learner)."""
+        return self.group is not None
+
     @classmethod
-    def of(cls, world: Any, config: Config) -> Layout:
+    def of(cls, world: Any, workflow: str, procs_per_env: int) -> Layout:
+        """The layout of ``world`` for ``workflow`` with groups of ``procs_per_env`` ranks."""
         size, rank = world.Get_size(), world.Get_rank()
-        check_launch(config, size)
-        g = config.train.procs_per_env
-        sync = config.train.workflow == "sync"
+        check_launch(workflow, procs_per_env, size)
+        g = procs_per_env
+        sync = workflow == "sync"
         first = 0 if sync else 1  # first actor rank
         if rank < first:
             color, group_rank = size, 0  # the learner: a group of its own, never used

@@ -1,50 +1,67 @@
 """Start a workflow on every rank of an MPI job.
 
-``start(config, world)`` is called on every rank with the same config. On world rank 0 it
-returns the Workflow the Trainer drives; on every other rank it serves (acts, or helps its
-group's env) until the learner stops, and returns None.
+Every rank computes its :class:`~exarl.workflows.comm.Layout` and, from the same :class:`Plan`,
+the batch of its actor (:meth:`Plan.actor_batch`); the caller builds that actor (where the
+layout says the rank acts) and calls :func:`start`. On world rank 0 it returns the Workflow the
+trainer drives; on every other rank it serves (acts, or helps its group's env) until the
+learner stops, and returns None. The agent is known here only by its population, the unit of
+its job spec and the codec of its specs; the actor only as what runs tasks.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from exarl.actor import Actor, build_policy, probe_spaces
-from exarl.agents import agent_type
-from exarl.config import Config
-from exarl.jobs import EvalSpec
 from exarl.workflows.beacon import Beacon
 from exarl.workflows.bell import Bell
 from exarl.workflows.comm import Layout
 from exarl.workflows.dynamic import DynamicLearner, TaskSizer
 from exarl.workflows.tasks import Codec, Runner
 
-
-def task_sizer(config: Config, n_actors: int) -> TaskSizer:
-    """Candidates per async/rma task: ``train.task_size``, or (0) about size / (4 x actors) to start
-    with, grown while tasks are too cheap to pay for their round trip (whole units of the agent's
-    spec, e.g. +/- pairs, when staleness > 0). ``size``: the agent's candidates per iteration."""
-    t, agent = config.train, agent_type(config.agent.kind)
-    size = agent.population_size(config.agent)
-    unit = agent.spec_type.unit if t.max_staleness > 0 else 1
-    base = t.task_size or max(1, size // (4 * n_actors))
-    return TaskSizer(-(-base // unit) * unit, -(-size // n_actors), adaptive=t.task_size == 0, unit=unit)
+if TYPE_CHECKING:
+    from exarl.actor import Actor
 
 
-def start(config: Config, world: Any):
+@dataclass(frozen=True)
+class Plan:
+    """What every rank of a job needs to take its part: the workflow, the agent's candidates per
+    iteration (``population``, in whole ``unit``\\ s: e.g. +/- pairs), and the ``[train]`` keys
+    that size tasks and bound waits."""
+
+    workflow: str
+    population: int
+    unit: int
+    batch: int
+    task_size: int
+    max_staleness: int
+    task_timeout_s: float
+    eval_episodes: int
+    iterations: int
+
+    def task_sizer(self, n_actors: int) -> TaskSizer:
+        """Candidates per async/rma task: ``task_size``, or (0) about population / (4 x actors) to
+        start with, grown while tasks are too cheap to pay for their round trip (whole units when
+        staleness > 0)."""
+        unit = self.unit if self.max_staleness > 0 else 1
+        base = self.task_size or max(1, self.population // (4 * n_actors))
+        return TaskSizer(-(-base // unit) * unit, -(-self.population // n_actors), adaptive=self.task_size == 0,
+                         unit=unit)
+
+    def actor_batch(self, n_actors: int) -> tuple[int, int | None]:
+        """Candidates an actor steps together, and how far its pool may grow (None: it never grows):
+        ``batch``, else its sync block, else its first task size growing with the tasks."""
+        if self.workflow == "sync":
+            return self.batch or -(-self.population // n_actors), None
+        sizer = self.task_sizer(n_actors)
+        return self.batch or sizer.base, None if self.batch else sizer.largest
+
+
+def start(layout: Layout, plan: Plan, actor: Actor | None, codec: Codec):
     """On world rank 0 the Workflow the trainer drives; on any other rank serve until the learner
-    stops, then None. The agent is known here only by its spec type and population size."""
-    layout = Layout.of(world, config)
-    agent = agent_type(config.agent.kind)
-    t, size = config.train, agent.population_size(config.agent)
-    sync = t.workflow == "sync"
-    sizer = None if sync else task_sizer(config, layout.n_actors)
-    batch = t.batch or (-(-size // layout.n_actors) if sync else sizer.base)
-    grow_to = None if t.batch or sync else sizer.largest
-    actor = Actor(config, batch, comm=layout.group, max_batch=grow_to) if not layout.is_learner or sync else None
-    spaces = (actor.pool.observation_space, actor.pool.action_space) if actor else probe_spaces(config.env)
-    policy, _ = build_policy(config, *spaces)
-    codec = Codec((agent.spec_type, EvalSpec), policy.n_params, policy.obs_dim)
+    stops, then None. ``actor``: this rank's, where ``layout.acts``."""
+    world = layout.world
+    sync = plan.workflow == "sync"
     role = ("learner+actor" if sync else "learner") if layout.is_learner else \
         "actor" if layout.is_actor else "env-group member"
     me = world.Get_rank()
@@ -61,18 +78,18 @@ def start(config: Config, world: Any):
     roles = dict(leaders.allgather((me, role)))  # world rank -> role, in leaders order
     bell = Bell.of(leaders)
     world_ranks = list(roles)
-    max_rows = max(size, t.eval_episodes)
-    slots = 2 * t.max_staleness + 4
+    max_rows = max(plan.population, plan.eval_episodes)
+    slots = 2 * plan.max_staleness + 4
 
     if sync:
         from exarl.workflows.sync import MpiSync, serve_sync
 
         if layout.is_learner:
-            return MpiSync(runner, leaders, codec, roles, world_ranks, t.task_timeout_s, bell)
+            return MpiSync(runner, leaders, codec, roles, world_ranks, plan.task_timeout_s, bell)
         _serve(actor, serve_sync, runner, leaders, codec, me, bell)
         return None
 
-    if t.workflow == "async":
+    if plan.workflow == "async":
         from exarl.workflows.async_ import AsyncTransport, serve_async
 
         if not layout.is_learner:
@@ -86,8 +103,8 @@ def start(config: Config, world: Any):
             _serve(actor, serve_rma, runner, leaders, codec, me, max_rows, max_rows, slots, bell)
             return None
         transport = RmaTransport(leaders, codec, world_ranks, max_rows, max_rows, slots, bell)
-    return DynamicLearner(transport, codec.obs_dim, layout.n_actors, roles, t.max_staleness,
-                          sizer, t.iterations, t.task_timeout_s)
+    return DynamicLearner(transport, codec.obs_dim, layout.n_actors, roles, plan.max_staleness,
+                          plan.task_sizer(layout.n_actors), plan.iterations, plan.task_timeout_s)
 
 
 def _serve(actor: Actor, loop, *args) -> None:

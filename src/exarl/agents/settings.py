@@ -1,8 +1,8 @@
-"""The agents' settings (the ``[agent]`` section), beside the agents they configure and apart from them (a
-workflow or the config can read them without importing an agent); composed by :mod:`exarl.config`.
+"""The agents' settings: the ``[agent]`` section, composed by :mod:`exarl.config`.
 
 Every field's docstring documents its key (its first paragraph is the key's row in README.md's
-configuration table, :func:`exarl.config.config_table`).
+configuration table, :func:`exarl.config.config_table`). Which ``kind`` names an agent is the
+registry's to say (:func:`exarl.agents.settings_problems`).
 """
 
 from __future__ import annotations
@@ -62,12 +62,9 @@ class AgentConfig:
     input; with LSTMs, from all-zero parameters only the output bias gets a first-order gradient."""
 
     def problems(self, max_size: int) -> list[tuple[bool, str]]:
-        """``(is wrong, message)`` of every check of these settings (:meth:`exarl.config.Config.validate`
-        reports the wrong ones together); counts at most ``max_size``."""
-        from exarl.agents import AGENTS
-
+        """``(is wrong, message)`` of every check of these numbers and choices (the kind aside);
+        counts at most ``max_size``."""
         return [
-            (self.kind not in AGENTS, f"agent.kind = {self.kind!r} must be one of {', '.join(AGENTS)}"),
             (self.n_directions < 1, "agent.n_directions must be >= 1"),
             (self.n_directions > max_size, f"agent.n_directions = {self.n_directions} must be <= {max_size:,}"),
             (not 1 <= self.top_directions <= self.n_directions,
