@@ -19,7 +19,7 @@ def run(args, env, **kw):
     return subprocess.run(EXARL + args, capture_output=True, text=True, env=env, timeout=300, **kw)
 
 
-def test_train_evaluate_plot_on_pendulum(tmp_path, cli_env):
+def test_train_evaluate_plot_on_the_default(tmp_path, cli_env):
     out = tmp_path / "run"
     res = run(["train", "--iterations", "4", "--seed", "1", "--out", str(out),
                "--set", "env.max_episode_steps=60", "--set", "train.eval_every=2"], cli_env)
@@ -41,6 +41,14 @@ def test_train_evaluate_plot_on_pendulum(tmp_path, cli_env):
     png = tmp_path / "both.png"
     pl = run(["plot", str(out), str(out), "--out", str(png)], cli_env)
     assert pl.returncode == 0 and png.stat().st_size > 1000
+
+
+def test_the_default_run_solves_its_task_and_its_last_line_says_so(tmp_path, cli_env):
+    res = run(["train", "--out", str(tmp_path / "r"), "--quiet"], cli_env)
+    assert res.returncode == 0, res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("exarl: eval 500.0 ± 0.0 (5 episodes), a random policy ") and "on the same starts" in last
+    assert last.endswith(": solved (CartPole-v1 counts 475 as solved)")
 
 
 def test_cartpole_discrete_trains(tmp_path, cli_env):
@@ -186,7 +194,7 @@ def test_resume_falls_back_to_the_newest_readable_checkpoint_and_says_so(tmp_pat
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["--set", "agent.step_size=1e308"], "theta non-finite"),
+    (["--env", "Pendulum-v1", "--set", "policy.kind=mlp", "--set", "agent.step_size=1e308"], "theta non-finite"),
     (["--env", "tests.helpers:FlakyEnv", "--set", "env.kwargs={bad_every=1}"], "every candidate returned NaN"),
 ])
 def test_a_run_that_fails_on_its_first_iteration_leaves_nothing(tmp_path, cli_env, args, needle):

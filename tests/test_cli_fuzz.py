@@ -53,7 +53,8 @@ def fx(tmp_path_factory) -> dict[str, Path]:
     """``pend``: a 3-iteration Pendulum run (checkpoints 1..3); ``cart``: a 1-iteration CartPole run;
     ``grid``: a policy file of the IEEE 39-bus env (written directly: no simulation)."""
     base = tmp_path_factory.mktemp("fuzz-fixtures")
-    for name, args in (("pend", ["--iterations", "3"]), ("cart", ["--iterations", "1", "--env", "CartPole-v1"])):
+    for name, args in (("pend", ["--iterations", "3", "--env", "Pendulum-v1"]),
+                       ("cart", ["--iterations", "1", "--env", "CartPole-v1"])):
         res = _run(["train", *args, "--out", str(base / name), *TINY], base)
         assert res.returncode == 0, res.stderr
     import gymnasium as gym
@@ -178,10 +179,10 @@ for key in ("agent.step_size", "agent.noise", "agent.decay", "train.task_timeout
     case(f"set-{key}=-1", train("--set", f"{key}=-1.0"), key)
 case("set-agent.kind=cma", train("--set", 'agent.kind="cma"'), "agent.kind = 'cma' must be one of ars, es")
 case("set-agent.kind=3", train("--set", "agent.kind=3"), "agent.kind")
-case("set-policy.hidden=[0]", train("--set", "policy.hidden=[0]"), "policy.hidden")
-case("set-policy.hidden=[-3]", train("--set", "policy.hidden=[-3]"), "policy.hidden")
-case("set-policy.hidden=[]", train("--set", "policy.hidden=[]"), "policy.hidden")
-case("set-policy.hidden=huge", train("--set", "policy.hidden=[100000, 100000]"), "policy.hidden")
+case("set-policy.hidden=[0]", train("--set", "policy.kind=mlp", "--set", "policy.hidden=[0]"), "policy.hidden")
+case("set-policy.hidden=[-3]", train("--set", "policy.kind=mlp", "--set", "policy.hidden=[-3]"), "policy.hidden")
+case("set-policy.hidden=[]", train("--set", "policy.kind=mlp", "--set", "policy.hidden=[]"), "policy.hidden")
+case("set-policy.hidden=huge", train("--set", "policy.kind=mlp", "--set", "policy.hidden=[100000, 100000]"), "policy.hidden")
 case("set-policy.hidden=[16,a]", train("--set", 'policy.hidden=[16,"a"]'), "expected a list of int")
 case("flag-seed=-1", train("--seed", "-1"), "seed")
 case("flag-iterations=-1", train("--iterations", "-1"), "iterations")

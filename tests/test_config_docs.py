@@ -2,7 +2,9 @@
 
 Each field's docstring documents its key; its first paragraph is the key's row in README.md
 (:func:`exarl.config.config_table` renders a section). A key added, renamed, re-defaulted or
-re-documented in ``exarl/config.py`` must be regenerated into README.md:
+re-documented in its section's dataclass (``EnvConfig`` in ``exarl/envs``, ``PolicyConfig`` in
+``exarl/policies.py``, ``AgentConfig`` in ``exarl/agents/settings.py``, ``TrainConfig`` in
+``exarl/trainer.py``) must be regenerated into README.md:
 ``python -c "from exarl.config import config_tables; print(config_tables())"``.
 """
 
@@ -29,7 +31,7 @@ def readme_table(section: str) -> str:
 @pytest.mark.parametrize("section", SECTIONS)
 def test_readme_table_is_the_field_docs(section):
     assert readme_table(section) == config_table(section), (
-        f"README.md's [{section}] table differs from exarl/config.py; regenerate it:\n{config_table(section)}")
+        f"README.md's [{section}] table differs from its dataclass; regenerate it:\n{config_table(section)}")
 
 
 def test_every_key_is_documented_in_one_markdown_paragraph():

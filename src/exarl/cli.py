@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from exarl.errors import ExarlError, cut, one_line
+from exarl.workflows import WORKFLOWS
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 MAX_MESSAGE = 500
@@ -30,7 +31,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     train = sub.add_parser("train", help="train a policy; writes a run directory")
-    train.add_argument("config", nargs="?", help="TOML config file (default: built-in Pendulum-v1 config)")
+    train.add_argument("config", nargs="?", help="TOML config file (default: the built-in config, a linear policy "
+                       "on CartPole-v1)")
     train.add_argument("--env", help="environment id (overrides env.id)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a config key, e.g. --set agent.noise=0.05 (repeatable)")
@@ -41,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.add_argument("-n", "--procs", type=int, metavar="P",
                        help="run on P MPI ranks: starts mpiexec itself (see README.md, 'Parallel training with MPI')")
-    train.add_argument("--workflow", choices=["sync", "async", "rma"], help="train.workflow")
+    train.add_argument("--workflow", choices=WORKFLOWS, help="train.workflow")
 
     evaluate = sub.add_parser("evaluate", help="evaluate a trained policy")
     evaluate.add_argument("policy", help="run directory or policy.npz")
@@ -201,24 +203,30 @@ def cmd_train(args) -> int:
 
 
 def _report(run, session) -> None:
-    """The last lines of a finished run: where its files are, and its evaluation against a
-    random policy's on the same episode starts."""
+    """The last lines of a finished run: where its files are, and what it learned: its last
+    evaluation against a random policy's on the same episode starts (and Gymnasium's threshold)."""
     from dataclasses import replace
 
     from exarl.api import random_policy_returns
+    from exarl.envs import reward_threshold
     from exarl.plots import learning_curve
 
     png = learning_curve([run.path], run.path / "learning_curve.png")
-    s = run.state
+    s, env = run.state, session.config.env
     print(f"exarl: done: iteration {s.iteration}, {s.env_steps:,} env steps\n"
           f"exarl: policy {run.path / 'policy.npz'}, curve {png}", file=sys.stderr)
     last = next((r for r in reversed(run.metrics) if r.get("eval_return") is not None), None)
-    if last is not None:
-        spec = session.trainer.eval_spec(replace(s, iteration=int(last["iteration"])))
-        random = random_policy_returns(session.config.env, spec.episode_seeds(range(spec.size)))
-        print(f"exarl: eval {last['eval_return']:.1f} ± {last['eval_std']:.1f} at iteration {last['iteration']:.0f}, "
-              f"a random policy {random.mean():.1f} ± {random.std():.1f} ({spec.size} episodes, the same starts)",
-              file=sys.stderr)
+    if last is None:
+        return
+    spec = session.trainer.eval_spec(replace(s, iteration=int(last["iteration"])))
+    random = random_policy_returns(env, spec.episode_seeds(range(spec.size)))
+    line = (f"exarl: eval {last['eval_return']:.1f} ± {last['eval_std']:.1f} ({spec.size} episodes), a random policy "
+            f"{random.mean():.1f} ± {random.std():.1f} on the same starts")
+    threshold = reward_threshold(env.id)
+    if threshold is not None:
+        solved = "solved" if last["eval_return"] >= threshold else "not solved"
+        line += f": {solved} ({env.id} counts {threshold:g} as solved)"
+    print(line, file=sys.stderr)
 
 
 MAX_EPISODES = 1_000_000

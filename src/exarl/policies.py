@@ -317,7 +317,7 @@ MAX_HIDDEN_WEIGHTS = 100_000_000
 class PolicyConfig:
     """The policy's settings: the ``[policy]`` section."""
 
-    kind: str = "mlp"
+    kind: str = "linear"
     """`linear`, `mlp` or `lstm`"""
     hidden: list[int] = field(default_factory=lambda: [16])
     """hidden layer sizes (mlp) or LSTM layer sizes (lstm); ignored by linear"""

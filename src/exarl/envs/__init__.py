@@ -26,7 +26,7 @@ from exarl.errors import EnvError, cut, did_you_mean, one_line
 class EnvConfig:
     """The environment's settings: the ``[env]`` section."""
 
-    id: str = "Pendulum-v1"
+    id: str = "CartPole-v1"
     """Gymnasium id, an exarl env id (`exarl envs`) or a `module:Class` entry point"""
     kwargs: dict = field(default_factory=dict)
     """keyword arguments passed to the environment's constructor"""
@@ -129,6 +129,11 @@ def make_pool(config: EnvConfig, k: int, comm: Any = None) -> Pool:
         pool = ListPool([_make_one(ctor, config, kwargs, check=(i == 0)) for i in range(k)])
     check_spaces(pool, config.id)
     return pool
+
+
+def reward_threshold(env_id: str) -> float | None:
+    """The return at which Gymnasium counts ``env_id`` as solved, if its registration gives one."""
+    return gym.spec(env_id).reward_threshold if env_id in gym.registry else None
 
 
 def probe_spaces(config: EnvConfig) -> tuple[gym.Space, gym.Space]:
