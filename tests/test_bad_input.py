@@ -120,7 +120,7 @@ def test_resume_falls_back_past_damaged_and_foreign_checkpoints(tmp_path):
     assert [s.split(":")[0] for s in ckpt.skipped] == names[:2]
     shutil.copy(RunDir(tmp_path / "cp").checkpoints.paths()[0], run.checkpoints.path / "ckpt_000009.npz")
     session = build(load_config(run.config_path), resume=run)
-    ckpt = session.start
+    ckpt = session.origin
     assert ckpt.state.iteration == 1 and "ckpt_000009.npz: 10 parameters, the configured policy has 4" in ckpt.skipped
     assert [r["iteration"] for r in session.train().metrics] == [1, 2, 3]
     for path in run.checkpoints.paths():

@@ -188,9 +188,9 @@ def cmd_train(args) -> int:
     session = build(config, args.out, resume, world(), callbacks=[progress.update])
     if session is None:  # an actor or env-group rank: it has served until the learner stopped
         return EXIT_OK
-    if session.start.skipped:
-        print(f"exarl: resuming from {session.start.path.name}, the newest usable checkpoint (passed over "
-              f"{one_line('; '.join(session.start.skipped), MAX_MESSAGE)})", file=sys.stderr)
+    if session.origin.skipped:
+        print(f"exarl: resuming from {session.origin.path.name}, the newest usable checkpoint (passed over "
+              f"{one_line('; '.join(session.origin.skipped), MAX_MESSAGE)})", file=sys.stderr)
     print(f"exarl: run directory {session.run_dir.path}", file=sys.stderr)
     with progress:
         run = session.train()

@@ -35,21 +35,20 @@ from exarl.policy_file import policy_meta
 from exarl.runs import Checkpoint, RunDir
 from exarl.threads import pin_blas_threads
 from exarl.trainer import Callback, Run, Trainer
-from exarl.workflows import Workflow
+from exarl.workflows import Workflow, mpi
 from exarl.workflows.comm import Layout, WorkerError, check_launch
-from exarl.workflows.mpi import Plan, start
 from exarl.workflows.sync import LocalSync
 from exarl.workflows.tasks import Codec
 
 
 @dataclass
 class Session:
-    """A built run, ready to train: its config, the trainer and where it starts (``start``: the
+    """A built run, ready to train: its config, the trainer and where it starts (``origin``: the
     initial state, or the checkpoint resumed, with the ``skipped`` newer ones)."""
 
     config: Config
     trainer: Trainer
-    start: Checkpoint
+    origin: Checkpoint
     resumed: bool
     under_mpi: bool
 
@@ -62,7 +61,7 @@ class Session:
         job is aborted instead). A run failing before its first checkpoint leaves nothing behind."""
         run_dir, failed = self.run_dir, True
         try:
-            run = self.trainer.train(self.start.state, self.start.wall_time_s)
+            run = self.trainer.train(self.origin.state, self.origin.wall_time_s)
             failed = False
             return run
         except WorkerError as err:
@@ -100,19 +99,19 @@ def build(config: Config, out: str | Path | None = None, resume: RunDir | None =
     agent = make_agent(config.agent, policy.n_params, t.seed)
     if resume is None:
         theta0 = policy.initial_params(config.agent.init, seeding.generator(t.seed, seeding.INIT))
-        start_at, run_dir = Checkpoint(agent.init(theta0, policy.obs_dim), 0.0), RunDir.create(
-            out, config.to_toml(), config.env.id)
+        origin = Checkpoint(agent.init(theta0, policy.obs_dim), 0.0)
+        run_dir = RunDir.create(out, config.to_toml(), config.env.id)
     else:
-        start_at, run_dir = resume.checkpoints.latest(policy.n_params, policy.obs_dim), resume
+        origin, run_dir = resume.checkpoints.latest(policy.n_params, policy.obs_dim), resume
         run_dir.save_config(config.to_toml())
-        run_dir.metrics.truncate(start_at.state.iteration)
+        run_dir.metrics.truncate(origin.state.iteration)
     if comm is not None:
         from exarl.workflows.beacon import announce_run_dir
 
         announce_run_dir(run_dir.path)
     trainer = Trainer(agent, workflow, run_dir, t, policy_meta(config.env, policy, head), callbacks,
                       fixed_eval_seeds=config.agent.env_seeds == "fixed")
-    return Session(config, trainer, start_at, resume is not None, comm is not None)
+    return Session(config, trainer, origin, resume is not None, comm is not None)
 
 
 def make_actor(config: Config, batch: int, max_batch: int | None = None, comm: Any = None) -> Actor:
@@ -132,9 +131,9 @@ def _start_mpi(config: Config, world: Any, kind: type) -> tuple[Workflow, Policy
     if world.Get_rank() != 0:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # rank 0 handles Ctrl-C and checkpoints
     layout = Layout.of(world, t.workflow, t.procs_per_env)
-    plan = Plan(t.workflow, kind.population_size(config.agent), kind.spec_type.unit, t.batch, t.task_size,
-                t.max_staleness, t.task_timeout_s, t.eval_episodes, t.iterations)
+    plan = mpi.Plan(t.workflow, kind.population_size(config.agent), kind.spec_type.unit, t.batch, t.task_size,
+                    t.max_staleness, t.task_timeout_s, t.eval_episodes, t.iterations)
     actor = make_actor(config, *plan.actor_batch(layout.n_actors), comm=layout.group) if layout.acts else None
     policy, head = (actor.policy, actor.head) if actor else config.policy.build(*probe_spaces(config.env))
-    workflow = start(layout, plan, actor, Codec((kind.spec_type, EvalSpec), policy.n_params, policy.obs_dim))
+    workflow = mpi.start(layout, plan, actor, Codec((kind.spec_type, EvalSpec), policy.n_params, policy.obs_dim))
     return None if workflow is None else (workflow, policy, head)
