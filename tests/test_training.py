@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 import exarl
+from exarl import seeding
 from exarl.agents.ars import ARS, ARSState
 from exarl.config import from_dict
 from exarl.errors import AllCandidatesFailed
 from exarl.normalizer import RunningStats
 from exarl.runs import RunDir
-from exarl.session import build
+from exarl.session import build, make_actor
+from exarl.workflows.sync import LocalSync
 from tests.helpers import CountedEnv, SeenObsEnv
 
 PENDULUM = {"env": {"id": "Pendulum-v1", "max_episode_steps": 50},
@@ -188,3 +190,20 @@ def test_each_object_of_a_run_is_built_once(tmp_path):
     listening.clear()
     assert run.state.iteration == 4 and CountedEnv.built == 2 * 2
     assert reads == ["ckpt_000002.npz"]
+
+
+def test_a_built_run_is_the_bare_ask_tell_loop(tmp_path):
+    """The session, the trainer and its evaluations, checkpoints and metrics add nothing to the
+    algorithm: theta is that of a bare ask / run / tell loop over an actor."""
+    config = _config(agent={"init": "random"})
+    run = exarl.train(config, out=tmp_path / "r")
+    actor = make_actor(config, 2 * config.agent.n_directions)
+    agent = ARS(actor.policy.n_params, config.agent, config.train.seed)
+    theta0 = actor.policy.initial_params("random", seeding.generator(config.train.seed, seeding.INIT))
+    state = agent.init(theta0, actor.obs_dim)
+    for _ in range(config.train.iterations):
+        spec = agent.ask(state)
+        state, _ = agent.tell(state, spec, LocalSync(actor).run_candidates(spec))
+    actor.close()
+    np.testing.assert_array_equal(run.theta, state.theta)
+    np.testing.assert_array_equal(run.state.obs_stats.m2, state.obs_stats.m2)
