@@ -12,7 +12,7 @@ import exarl.grid.models as models
 from exarl.grid.errors import CaseError
 from exarl.grid.models import EXCITERS, GENERATORS, GOVERNORS, REGISTRY, STABILIZERS, acmtblu1
 from exarl.grid.models.base import ExciterInput, StabilizerInput, build_params, quadratic_saturation, saturation
-from exarl.grid.network import factor_unit_plus_diag, lu_solve, solve_near
+from exarl.grid.network import lu_factor, lu_solve
 
 ALL = [(s.kind, name, s.module) for name, s in REGISTRY.items() if s.kind in models.KINDS]
 
@@ -627,25 +627,19 @@ def test_motor_contactor_linear_drop_and_reconnect():
 
 
 def test_factored_solve_matches_lapack():
+    """The network's LU with partial pivoting: LAPACK's solution, also where the first pivot is
+    0; a singular matrix is said to be one."""
     rng = np.random.default_rng(0)
     n = 20
-    z = 0.05 * (rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n)))
-    y = rng.uniform(0.5, 2.0, n) - 1j * rng.uniform(0.1, 1.0, n)
-    b = rng.normal(size=n) + 1j * rng.normal(size=n)
-    lu, x = np.zeros((n, n), complex), np.zeros(n, complex)
-    factor_unit_plus_diag(z, y, lu)
-    lu_solve(lu, b, x)
-    exact = np.linalg.solve(np.eye(n) + z * y, b)
-    np.testing.assert_allclose(x, exact, rtol=1e-10, atol=1e-12)
-    # from the factors at other admittances and the solution there (the last step's): the same
-    # solution, or False when too far to converge
-    near, r, dx = np.linalg.solve(np.eye(n) + z * y * 1.05, b), np.zeros(n, complex), np.zeros(n, complex)
-    factor_unit_plus_diag(z, y * 1.05, lu)
-    assert solve_near(z, y, b, lu, y * 1.05, near, r, dx)
-    np.testing.assert_allclose(near, exact, rtol=1e-9, atol=1e-10)
-    near[:] = 0.0
-    factor_unit_plus_diag(z, -y, lu)
-    assert not solve_near(z, y, b, lu, -y, near, r, dx)
+    a = rng.normal(size=(n, n))
+    a[0, 0] = 0.0
+    b = rng.normal(size=n)
+    lu, piv, x = a.copy(), np.zeros(n, np.int64), b.copy()
+    assert lu_factor(lu, piv)
+    lu_solve(lu, piv, x)
+    np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-10, atol=1e-12)
+    a[:, 3] = 0.0
+    assert not lu_factor(a.copy(), piv)
 
 
 @pytest.mark.parametrize("fam,name,m", ALL, ids=[a[1] for a in ALL])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from exarl.grid import kernel
 from exarl.grid.case_json import load_case
 from exarl.grid.network import BOLTED_FAULT, PortNetwork
 from exarl.grid.simulator import Scenario, Simulator
@@ -149,18 +150,19 @@ def test_fidvr_delayed_recovery_and_shedding_helps(gridpack):
 
 
 def test_network_residual_says_how_converged_the_motor_solution_is():
-    """``network_residual``: the last pass's change of the motor/shed-load solution. None
-    without motors; on the 39-bus case with its A/C motors it shrinks as the passes grow
-    (measured 0.046 / 0.058 pu with 2, 2e-4 / 0.010 with 4, 6e-8 / 1.5e-3 with 8)."""
+    """``network_residual``: the residual the motor/shed-load solution left. None without
+    motors; on the 39-bus case with its A/C motors every solution converges to ``NL_TOL`` with
+    the default limit of Newton updates, so a higher limit changes nothing; with one update
+    per solve some are left unconverged (the fault's switching steps)."""
     faults = [Scenario(b, 1.0, 0.08) for b in (4, 15)]
-    res = {}
-    for name, iters in (("ieee39_rlgc_nomotor", 2), ("ieee39_gridpack", 2), ("ieee39_gridpack", 4),
-                        ("ieee39_gridpack", 8)):
-        sim = Simulator(load_case(name), batch=2, nl_iters=iters)
+    res, v = {}, {}
+    for name, iters in (("ieee39_rlgc_nomotor", 20), ("ieee39_gridpack", 1), ("ieee39_gridpack", 20),
+                        ("ieee39_gridpack", 40)):
+        sim = Simulator(load_case(name), batch=2, nl_iters=iters, record=True)
         sim.reset(faults)
         sim.advance(3.0)
-        res[name, iters] = sim.network_residual
-    assert np.all(res["ieee39_rlgc_nomotor", 2] == 0.0)
-    assert np.all(res["ieee39_gridpack", 2] > res["ieee39_gridpack", 4])
-    assert np.all(res["ieee39_gridpack", 4] > res["ieee39_gridpack", 8])
-    assert res["ieee39_gridpack", 8].max() < 0.1 * res["ieee39_gridpack", 2].min()
+        res[name, iters], v[name, iters] = sim.network_residual, sim.trace()["v"]
+    assert np.all(res["ieee39_rlgc_nomotor", 20] == 0.0)
+    assert np.all(res["ieee39_gridpack", 20] <= kernel.NL_TOL)
+    np.testing.assert_array_equal(v["ieee39_gridpack", 20], v["ieee39_gridpack", 40])
+    assert res["ieee39_gridpack", 1].max() > 1e3 * kernel.NL_TOL

@@ -1,8 +1,11 @@
 """The simulator's traces against saved reference numbers (``data/simulator_traces.npz``).
 
-The reference was written by the numpy implementation that preceded the compiled kernel
-(commit 9343523), in single precision, with this file's :func:`run` (``PYTHONPATH=<old checkout>/src python
-tests/grid/test_trace_regression.py``). Every case runs six scenarios for 5 s: no fault,
+The reference is written in single precision by this file's :func:`run` (``python
+tests/grid/test_trace_regression.py``). It was first written by the numpy implementation that
+preceded the compiled kernel (commit 9343523) and rewritten when the motor/shed-load network
+solution became a converged Newton solve with each A/C motor's stall branch decided per step
+(those moved the 39-bus traces by at most 0.013 pu, at a fault's switching steps, RMS 1.1e-4
+pu; the same motors stall). Every case runs six scenarios for 5 s: no fault,
 bolted faults at buses 4, 15, 16 and 21 of 0.05 / 0.08 s, with the A/C motors stalling, and
 with shedding (the FIDVR test's 2 x 20 % and random steps every 0.1 s). A change of the
 integrator, the network solution or a model that moves any recorded bus voltage by more

@@ -18,10 +18,10 @@ docstring, for one scenario ``s``::
 ``net`` (:func:`_network`): generator sources to port voltages in one product
 ``V = Z_g[t] E`` for the scenario's topology ``t``; the motors and shed loads are
 admittances ``Y(|V|)`` at the nonlinear buses, with Norton source currents ``J(x)`` of the
-motors that have an internal voltage (induction motors), ``nl_iters`` passes each solving
-``(I + Z_nn diag(Y)) V_n = V_lin + Z_nn J`` at the latest voltages (:func:`_solve_nl`: with
-many nonlinear buses, from the scenario's last factorisation while ``Y`` stays near it). ``f`` (:func:`_rhs`): the model
-equations of :mod:`exarl.grid.models`, device by device.
+motors that have an internal voltage (induction motors): ``V_n + Z_nn (Y(|V_n|) V_n) = V_lin +
+Z_nn J`` solved by Newton's method to :data:`NL_TOL` in at most ``nl_iters`` updates, the
+Jacobian's factors kept from step to step while they serve (:func:`_solve_nl`). ``f``
+(:func:`_rhs`): the model equations of :mod:`exarl.grid.models`, device by device.
 
 Arrays are scenario-major; the named tuples below say what each holds. Units: pu on the
 system base unless a model says machine base; times in s.
@@ -65,11 +65,21 @@ from exarl.grid.models import (
 )
 from exarl.grid.models.base import jit_inline as jit
 from exarl.grid.models.base import magnitude
-from exarl.grid.network import NEAR_MIN, factor_unit_plus_diag, lu_solve, solve_near
+from exarl.grid.network import lu_factor, lu_solve
 
 __all__ = ["Family", "Network", "System", "Batch", "Record", "work", "entry", "entry_points", "entry_points_for"]
 
 OMEGA_B = 2.0 * np.pi * 60.0
+#: tolerance of the nonlinear-bus solution: largest residual of its equations (pu)
+NL_TOL = 1e-6
+#: a kept Jacobian is refactored when an update leaves more than this share of the residual
+SLOW = 0.1
+#: the smallest fraction of a Newton update tried when the full one does not reduce the residual
+MIN_STEP = 1.0 / 16.0
+#: fixed-point passes a solve stuck at a nose takes towards the low branch before Newton goes on
+SLIDE_PASSES = 8
+#: |V| step of the forward difference of the loads' admittances (pu)
+SLOPE_STEP = 1e-7
 _TWO_PI = 2.0 * np.pi
 
 
@@ -98,11 +108,12 @@ System = namedtuple("System", "gen exc gov pss mot efd0 pm0 net dt nl_iters base
 #: ``vnl`` (B, n_nl), motor bus angle ``theta0`` (B, n_motor), ``online`` (B, n_ctrl)
 #: load fractions, ``diverged`` / ``diverged_at`` (B,), topology of the last step ``topo``,
 #: fault steps ``k_on`` / ``k_off``, topology while faulted ``code`` and otherwise ``base``,
-#: operating point ``op`` (B,); the last factorisation of the nonlinear-bus system ``lu``
-#: (B, n_nl, n_nl), the admittances ``yref`` (B, n_nl) and topology ``tref`` (B,) it is for
-#: (-1: none yet); ``nlres`` (B,) the largest change of the last nonlinear-bus pass so far (pu).
-Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k_on k_off code base op lu yref tref "
-                            "nlres")
+#: operating point ``op`` (B,); the factors of the nonlinear-bus Jacobian ``jac``
+#: (B, 2 n_nl, 2 n_nl), its pivots ``piv`` (B, 2 n_nl) and the topology ``tref`` (B,) it is for
+#: (-1: none), ``nlcount`` (B, 2) Newton updates and factorisations so far; ``nlres`` (B,) the
+#: largest residual a nonlinear-bus solution has left so far (pu).
+Batch = namedtuple("Batch", "x d v vnl theta0 online diverged diverged_at topo k_on k_off code base op jac piv tref "
+                            "nlcount nlres")
 #: Traces of one segment, (B, n_steps, .): port voltages ``v`` at ``rport``, generator
 #: ``omega`` (pu speed) and ``delta`` (rad), output ``pe`` (P + jQ), motor ``motor`` (MW + jMvar).
 Record = namedtuple("Record", "rport v omega delta pe motor")
@@ -110,11 +121,13 @@ Record = namedtuple("Record", "rport v omega delta pe motor")
 #: ``pm``, speed deviation ``omega``, stabiliser output ``vs``; predictor state ``xp``, stage
 #: derivatives ``f0`` / ``f1``, state before the step ``xprev`` (n_x,); port voltages ``vp``; per
 #: nonlinear bus
-#: ``vn`` (solution), ``vlin``, admittance ``ynl``, injection ``iv``, scratch ``rs``, Norton
-#: source currents ``jnl``, the pass before the last ``vprev``; per motor the weights ``w`` (., 2),
+#: ``vn`` (solution), ``vlin``, admittance ``ynl``, injection ``iv``, Norton source currents
+#: ``jnl``, admittance slope ``dy``, residual ``fr`` (2 n_nl,), Newton update ``step`` (2 n_nl,)
+#: from ``v0``, the best point of a solve ``vbest``; per motor the weights ``w`` (., 2),
 #: voltage terms ``vt`` (., 3) and ``|V|`` ``vm``, bus angle ``th0`` and frequency ``fb``; ``vt_ok``:
 #: ``vt`` is for ``vn``.
-_Work = namedtuple("_Work", "e rot efd pm omega vs xp f0 f1 xprev vp vn vlin ynl iv rs jnl vprev w vt vm th0 fb vt_ok")
+_Work = namedtuple("_Work", "e rot efd pm omega vs xp f0 f1 xprev vp vn vlin ynl iv jnl dy fr v0 step vbest w vt vm "
+                             "th0 fb vt_ok")
 
 
 @jit
@@ -141,7 +154,8 @@ def work(m: System, n_x: int) -> _Work:
                  vs=np.zeros(ng),
                  xp=np.zeros(n_x), f0=np.zeros(n_x), f1=np.zeros(n_x), xprev=np.zeros(n_x), vp=np.zeros(npt, c),
                  vn=np.zeros(nn, c), vlin=np.zeros(nn, c), ynl=np.zeros(nn, c), iv=np.zeros(nn, c),
-                 rs=np.zeros(nn, c), jnl=np.zeros(nn, c), vprev=np.zeros(nn, c), w=np.zeros((nm, 2)),
+                 jnl=np.zeros(nn, c), dy=np.zeros(nn, c), fr=np.zeros(2 * nn), v0=np.zeros(nn, c),
+                 step=np.zeros(2 * nn), vbest=np.zeros(nn, c), w=np.zeros((nm, 2)),
                  vt=np.zeros((nm, 3)), vm=np.zeros(nm), th0=np.zeros(nm), fb=np.zeros(nm), vt_ok=np.zeros(1, np.bool_))
 
 
@@ -222,71 +236,189 @@ def _any_shed(online):
 
 
 @jit
-def _largest_change(a, b):
-    """``max |a - b|`` of two complex vectors."""
-    out = 0.0
-    for i in range(a.shape[0]):
-        d = a[i] - b[i]
-        out = max(out, d.real * d.real + d.imag * d.imag)
-    return np.sqrt(out)
+def _residual(z, wk):
+    """``wk.fr`` (2 n_nl,) the network equations' residual ``F = V + z (Y V) - V_lin`` at the
+    nonlinear-bus voltages ``wk.vn`` (real and imaginary parts interleaved) and the injections
+    ``wk.iv = Y V``; returns ``|F|`` (Euclidean norm, pu)."""
+    n = wk.vn.shape[0]
+    for j in range(n):
+        wk.iv[j] = wk.ynl[j] * wk.vn[j]
+    sq = 0.0
+    for i in range(n):
+        acc = wk.vn[i] - wk.vlin[i]
+        for j in range(n):
+            acc += z[i, j] * wk.iv[j]
+        wk.fr[2 * i], wk.fr[2 * i + 1] = acc.real, acc.imag
+        sq += acc.real * acc.real + acc.imag * acc.imag
+    return np.sqrt(sq)
 
 
 @jit
-def _solve_nl(z, t, wk, ref):
-    """``wk.vn`` solving ``(I + z diag(wk.ynl)) V_n = wk.vlin`` in topology ``t``. With
-    :data:`~exarl.grid.network.NEAR_MIN` nonlinear buses or more, from the scenario's last
-    factorisation ``ref = (lu, yref, tref)`` while the admittances stay near its ``yref``
-    (:func:`~exarl.grid.network.solve_near`, from the guess in ``wk.vn``), factored afresh
-    when they move away or the topology changes; with fewer, factored at every solve."""
-    lu, yref, tref = ref
-    if len(yref) >= NEAR_MIN and tref[0] == t and solve_near(z, wk.ynl, wk.vlin, lu, yref, wk.vn, wk.rs, wk.iv):
-        return
-    factor_unit_plus_diag(z, wk.ynl, lu)
-    _copy(wk.ynl, yref)
-    tref[0] = t
-    lu_solve(lu, wk.vlin, wk.vn)
+def _admittance_slope(m, x, d, wk):
+    """``wk.dy`` (n_nl,): each nonlinear bus's ``dY/d|V|`` at ``wk.vm`` (a forward difference
+    of :func:`_nl_admittance`'s motor admittances at weights ``wk.w``; the shed correction is
+    constant)."""
+    mo = m.mot
+    wk.dy[:] = 0.0
+    for j in range(len(mo.model)):
+        k, c, v, a = mo.model[j], mo.coef[j], wk.vm[j], mo.off[j]
+        w, xj, vh = (wk.w[j, 0], wk.w[j, 1]), x[a:a + mo.ns[j]], wk.vm[j] + SLOPE_STEP
+        y0 = load_admittance(k, c, w, v, xj, load_voltage_terms(k, c, v, d[j]))
+        y1 = load_admittance(k, c, w, vh, xj, load_voltage_terms(k, c, vh, d[j]))
+        wk.dy[m.net.m_nl[j]] += (y1 - y0) / SLOPE_STEP
+
+
+@jit
+def _jacobian(z, wk, jac, piv):
+    """``jac`` (2n, 2n): the factors (:func:`~exarl.grid.network.lu_factor`) of ``dF/dV`` at
+    ``wk.vn``, real and imaginary parts interleaved: ``I + z D`` with ``D`` bus ``j``'s
+    ``dI = Y dV + s Re(conj(V) dV)``, ``s = V dY/d|V| / |V|`` (a real 2 x 2 block: ``|V|`` is
+    not complex-differentiable). Returns whether it could be factored."""
+    n = wk.vn.shape[0]
+    for j in range(n):
+        y, v = wk.ynl[j], wk.vn[j]
+        vm = magnitude(v)
+        sv = wk.dy[j] * v / vm if vm > 0.0 else 0j
+        d00, d01 = y.real + sv.real * v.real, -y.imag + sv.real * v.imag
+        d10, d11 = y.imag + sv.imag * v.real, y.real + sv.imag * v.imag
+        for i in range(n):
+            zr, zi = z[i, j].real, z[i, j].imag
+            jac[2 * i, 2 * j], jac[2 * i, 2 * j + 1] = zr * d00 - zi * d10, zr * d01 - zi * d11
+            jac[2 * i + 1, 2 * j], jac[2 * i + 1, 2 * j + 1] = zi * d00 + zr * d10, zi * d01 + zr * d11
+    for i in range(2 * n):
+        jac[i, i] += 1.0
+    return lu_factor(jac, piv)
+
+
+@jit
+def _evaluate(m, x, d, online, z, wk, terms):
+    """The nonlinear-bus admittances ``wk.ynl`` at ``wk.vn`` (the motors' voltage terms
+    recomputed if ``terms``) and the residual (:func:`_residual`)."""
+    if terms and len(m.mot.model):
+        _motor_terms(m, wk.vn, d, wk)
+    _nl_admittance(m, x, online, wk)
+    return _residual(z, wk)
+
+
+@jit
+def _newton_step(m, x, d, z, wk, ref, t, factor, slope=True):
+    """``wk.step`` = ``J^-1 F`` at ``wk.vn`` (``wk.v0`` keeps ``wk.vn``), from the scenario's
+    Jacobian ``ref``, refactored here first if ``factor`` (without the loads' ``dY/d|V|`` if
+    not ``slope``: the step is then a fixed-point pass). False if it could not be factored."""
+    jac, piv, tref, count = ref
+    if factor:
+        if slope:
+            _admittance_slope(m, x, d, wk)
+        else:
+            wk.dy[:] = 0.0
+        tref[0] = t if _jacobian(z, wk, jac, piv) else -1
+        count[1] += 1
+        if tref[0] < 0:
+            return False
+    _copy(wk.vn, wk.v0)
+    _copy(wk.fr, wk.step)
+    lu_solve(jac, piv, wk.step)
+    return True
+
+
+@jit
+def _move(wk, lam):
+    """``wk.vn = wk.v0 - lam wk.step``."""
+    for j in range(wk.vn.shape[0]):
+        wk.vn[j] = wk.v0[j] - lam * complex(wk.step[2 * j], wk.step[2 * j + 1])
+
+
+@jit
+def _solve_nl(m, t, x, d, online, iters, wk, ref):
+    """``wk.vn`` solving the nonlinear-bus equations ``V + Z_nn (Y(|V|) V) = V_lin`` in topology
+    ``t`` by Newton's method from the guess in ``wk.vn``, in at most ``iters`` updates, to
+    :data:`NL_TOL`; ``wk.ynl`` and ``wk.iv`` are left at the solution.
+
+    The Jacobian's factors ``ref = (jac, piv, tref, count)`` are the scenario's, kept from
+    solve to solve and step to step (a chord method) while an update leaves at most
+    :data:`SLOW` of the residual; else it is refactored at the point and the update redone.
+    A fresh Jacobian's update that does not reduce the residual is halved (down to
+    :data:`MIN_STEP`); a solve that does not converge ends at the best point it saw (a
+    bolted fault can leave the loads asking more than the network delivers: no solution near
+    the last one, the voltage past the nose of its P-V curve). ``count`` gets the updates and
+    factorisations. Returns the residual left (pu; at most NL_TOL when converged)."""
+    z, tref, count = m.net.znn[t], ref[2], ref[3]
+    res = _evaluate(m, x, d, online, z, wk, not wk.vt_ok[0])
+    best = res
+    _copy(wk.vn, wk.vbest)
+    for _ in range(iters):
+        if res <= NL_TOL:
+            break
+        fresh = tref[0] != t
+        if not _newton_step(m, x, d, z, wk, ref, t, fresh):
+            break
+        count[0] += 1
+        lam = 1.0
+        while True:
+            _move(wk, lam)
+            new = _evaluate(m, x, d, online, z, wk, True)
+            if new <= SLOW * res:
+                break
+            if not fresh:                    # the kept Jacobian no longer serves: refactor here
+                _copy(wk.v0, wk.vn)
+                new = _evaluate(m, x, d, online, z, wk, True)
+                if not _newton_step(m, x, d, z, wk, ref, t, True):
+                    break
+                fresh, lam = True, 1.0
+                continue
+            if new < res:
+                break
+            if lam <= MIN_STEP:              # no descent: past a nose, slide down to the low branch
+                _copy(wk.v0, wk.vn)
+                for _ in range(SLIDE_PASSES):
+                    _evaluate(m, x, d, online, z, wk, True)
+                    if not _newton_step(m, x, d, z, wk, ref, t, True, False):
+                        break
+                    _move(wk, 1.0)
+                new = _evaluate(m, x, d, online, z, wk, True)
+                tref[0] = -1
+                break
+            lam *= 0.5
+        if new < best:
+            best = new
+            _copy(wk.vn, wk.vbest)
+        res = new
+    if res > best:                           # not converged: the best point seen
+        _copy(wk.vbest, wk.vn)
+        res = _evaluate(m, x, d, online, z, wk, True)
+    return res
 
 
 @jit
 def _network(m, t, x, d, online, iters, from_lin, wk, ref):
     """Port voltages ``wk.vp`` (n_port,) for state ``x``, motor discrete state ``d`` and
     load fractions ``online`` in topology ``t``. ``wk.vn`` holds the nonlinear-bus
-    solution: in, the first guess (``V_lin`` if ``from_lin``); out, the solution. ``ref``:
-    the scenario's factorisation (:func:`_solve_nl`). Returns how far the last of two or more
-    passes moved the nonlinear-bus voltages (pu; 0 with one pass or none): how far from
-    converged the solution may be."""
+    solution: in, the first guess (``V_lin`` if ``from_lin``); out, the solution
+    (:func:`_solve_nl`, ``ref`` the scenario's Jacobian). Returns the residual left there
+    (pu; 0 without nonlinear admittances)."""
     net, g = m.net, m.gen
     for i in range(len(g.model)):
         wk.e[i], wk.rot[i] = generator_source(g.model[i], g.coef[i], x[g.off[i]:g.off[i] + g.ns[i]])
     wk.vp[:] = 0.0
     _matvec_add(net.zg[t], wk.e, wk.vp, 1.0)
-    n_mot, shed = len(m.mot.model), _any_shed(online)
     if len(net.nlport) == 0:
         return 0.0
     for i in range(len(net.nlport)):
         wk.vlin[i] = wk.vp[net.nlport[i]]
+    n_mot = len(m.mot.model)
     if n_mot and _nl_sources(m, x, wk):   # Norton sources J: V_lin + Z_nn J
         _matvec_add(net.znn[t], wk.jnl, wk.vlin, 1.0)
-    if from_lin or (n_mot == 0 and not shed):
+    if n_mot == 0 and not _any_shed(online):    # no nonlinear admittance: V_n = V_lin exactly
         _copy(wk.vlin, wk.vn)
-    if n_mot == 0 and not shed:         # no nonlinear admittance: V_n = V_lin exactly
         return 0.0
-    # without motors Y does not depend on V: one pass gives what every further one would
-    passes, moved = iters if n_mot else 1, 0.0
-    for it in range(passes):
-        if n_mot and not (it == 0 and wk.vt_ok[0]):
-            _motor_terms(m, wk.vn, d, wk)
-        _nl_admittance(m, x, online, wk)
-        if it == passes - 1 and it > 0:
-            _copy(wk.vn, wk.vprev)
-        _solve_nl(net.znn[t], t, wk, ref)
-    if passes > 1:
-        moved = _largest_change(wk.vn, wk.vprev)
+    if from_lin:
+        _copy(wk.vlin, wk.vn)
+    res = _solve_nl(m, t, x, d, online, iters, wk, ref)
     wk.vt_ok[0] = False
     for i in range(len(net.nlport)):
-        wk.iv[i] = wk.ynl[i] * wk.vn[i] - wk.jnl[i]
+        wk.iv[i] -= wk.jnl[i]
     _matvec_add(net.zpn[t], wk.iv, wk.vp, -1.0)
-    return moved
+    return res
 
 
 @jit
@@ -401,6 +533,7 @@ def _step(m, b, s, k, wk, ref):
     for j in range(len(mo.model)):
         a = mo.off[j]
         load_update_discrete(mo.model[j], mo.coef[j], x[a:a + mo.ns[j]], d[j], magnitude(wk.vp[m.net.mport[j]]), dt)
+    wk.vt_ok[0] = False                  # the voltage terms depend on the discrete state
     if _failed(x, wk.vp):                # flag and freeze: the last good state stays
         b.diverged[s] = True
         b.diverged_at[s] = (k + 1) * dt
@@ -476,7 +609,7 @@ def _compile(key: str, ns: dict):
         key  # noqa: B018 (in the cache key)
         record = rec.v.shape[1] == n_steps
         for s in range(b.x.shape[0]):
-            ms, ref = _at(m, b.op[s]), (b.lu[s], b.yref[s], b.tref[s:s + 1])
+            ms, ref = _at(m, b.op[s]), (b.jac[s], b.piv[s], b.tref[s:s + 1], b.nlcount[s])
             _copy(b.vnl[s], wk.vn)
             wk.vt_ok[0] = False
             for i in range(n_steps):
@@ -488,15 +621,16 @@ def _compile(key: str, ns: dict):
 
     def initial_solve(m, b, iters, wk):
         """Port voltages ``b.v``, ``b.vnl`` and motor angles ``b.theta0`` of the initial
-        state in topology ``b.topo``, the nonlinear buses solved from ``V_lin`` in ``iters``
-        passes."""
+        state in topology ``b.topo``, the nonlinear buses solved from ``V_lin`` in at most
+        ``iters`` Newton updates."""
         key  # noqa: B018
         for s in range(b.x.shape[0]):
             ms = _at(m, b.op[s])
             x, online = b.x[s], b.online[s]
             _motor_weights(ms, b.d[s], online, wk.w)
             wk.vt_ok[0] = False
-            _network(ms, b.topo[s], x, b.d[s], online, iters, True, wk, (b.lu[s], b.yref[s], b.tref[s:s + 1]))
+            ref = (b.jac[s], b.piv[s], b.tref[s:s + 1], b.nlcount[s])
+            _network(ms, b.topo[s], x, b.d[s], online, iters, True, wk, ref)
             _copy(wk.vp, b.v[s])
             _copy(wk.vn, b.vnl[s])
             for j in range(len(m.mot.model)):

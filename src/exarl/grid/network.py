@@ -24,7 +24,7 @@ import scipy.linalg as sla
 
 from exarl.grid.models.base import jit
 
-__all__ = ["PortNetwork", "BOLTED_FAULT", "NEAR_MIN", "factor_unit_plus_diag", "lu_solve", "solve_near"]
+__all__ = ["PortNetwork", "BOLTED_FAULT", "lu_factor", "lu_solve"]
 
 #: Shunt admittance of a bolted three-phase fault (pu), as in GridPACK.
 BOLTED_FAULT = -1e9j
@@ -72,85 +72,47 @@ class PortNetwork:
 
 
 @jit
-def factor_unit_plus_diag(z, y, lu):
-    """LU factors of ``I + z diag(y)`` into ``lu`` (n, n) complex, in place: the unit lower
-    triangle below the diagonal, the upper triangle on and above it.
-
-    This is the nonlinear-bus system of the network solution (``z = Z_nn``, ``y`` the bus
-    admittances). No pivoting: the matrix is the identity plus the coupling of the load
-    buses through the network, diagonally dominant.
-    """
-    n = y.shape[0]
-    for i in range(n):
-        for j in range(n):
-            lu[i, j] = z[i, j] * y[j]
-        lu[i, i] += 1.0
-    for k in range(n - 1):
+def lu_factor(a, piv):
+    """LU factors of the real square matrix ``a`` in place, with partial pivoting: row ``k``
+    swapped with row ``piv[k]`` at elimination step ``k``; the unit lower triangle below the
+    diagonal, the upper triangle on and above it. Returns False if a pivot is exactly 0."""
+    n = a.shape[0]
+    for k in range(n):
+        p, big = k, abs(a[k, k])
         for i in range(k + 1, n):
-            f = lu[i, k] / lu[k, k]
-            lu[i, k] = f
-            for j in range(k + 1, n):
-                lu[i, j] -= f * lu[k, j]
-
-
-@jit
-def lu_solve(lu, b, x):
-    """``x`` (n,) solving ``A x = b`` from the factors ``lu`` of :func:`factor_unit_plus_diag`."""
-    n = b.shape[0]
-    for i in range(n):
-        xi = b[i]
-        for j in range(i):
-            xi -= lu[i, j] * x[j]
-        x[i] = xi
-    for i in range(n - 1, -1, -1):
-        xi = x[i]
-        for j in range(i + 1, n):
-            xi -= lu[i, j] * x[j]
-        x[i] = xi / lu[i, i]
-
-
-#: fixed-point passes of :func:`solve_near` before it gives up, and its tolerance (pu)
-NEAR_PASSES, NEAR_TOL = 8, 1e-11
-#: nonlinear buses from which a solve starts from the last factorisation (below, a pass costs
-#: about what factoring does: the 39-bus cases have 1-11)
-NEAR_MIN = 16
-
-
-@jit
-def solve_near(z, y, b, lu, yref, x, r, dx):
-    """Solve ``(I + z diag(y)) x = b`` from the factors ``lu`` of ``I + z diag(yref)``:
-    ``x <- A_ref^-1 (b - z ((y - yref) x))`` from the guess in ``x`` until a pass moves it by at
-    most :data:`NEAR_TOL`; ``r``, ``dx`` (n,) complex scratch. Returns whether it converged
-    within :data:`NEAR_PASSES` passes (else the caller factors at ``y``); exact in one pass
-    when ``y == yref``. Each pass costs two (n, n) products against the factorisation's n^3/3.
-    """
-    n = y.shape[0]
-    same = True
-    for j in range(n):
-        dx[j] = (y[j] - yref[j]) * x[j]
-        if y[j] != yref[j]:
-            same = False
-    if same:
-        lu_solve(lu, b, x)
-        return True
-    last = np.inf
-    for _ in range(NEAR_PASSES):
-        for i in range(n):
-            acc = b[i]
-            for j in range(n):
-                acc -= z[i, j] * dx[j]
-            r[i] = acc
-        lu_solve(lu, r, r)
-        step = 0.0
-        for j in range(n):
-            d = r[j] - x[j]
-            step = max(step, d.real * d.real + d.imag * d.imag)
-            x[j] = r[j]
-            dx[j] = (y[j] - yref[j]) * x[j]
-        step = np.sqrt(step)
-        if step <= NEAR_TOL:
-            return True
-        if step > 0.5 * last:                # too slow (or diverging): factor afresh
+            if abs(a[i, k]) > big:
+                p, big = i, abs(a[i, k])
+        piv[k] = p
+        if big == 0.0:
             return False
-        last = step
-    return False
+        if p != k:
+            for j in range(n):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            f = a[i, k] * inv
+            a[i, k] = f
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+    return True
+
+
+@jit
+def lu_solve(a, piv, b):
+    """``b`` (n,) overwritten by the solution of ``A x = b`` from :func:`lu_factor`'s ``a``, ``piv``."""
+    n = b.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= a[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= a[i, j] * b[j]
+        b[i] = acc / a[i, i]

@@ -86,7 +86,9 @@ class Simulator:
     overrides : mapping, optional
         ``{model: {param: value}}`` replacing dyr values for every device of the model.
     nl_iters : int
-        Iterations of the motor/shed-load solution per network solve.
+        Most Newton updates of the motor/shed-load solution per network solve (it stops
+        when its residual is at most :data:`~exarl.grid.kernel.NL_TOL`; see
+        :attr:`network_residual`).
     pf : PowerFlowResult, optional
         The power flow of the case's own operating point (default: solved here). Other
         operating points (:class:`~exarl.grid.scenario.Scenario` load, motor-share and
@@ -114,7 +116,7 @@ class Simulator:
                  controlled: Sequence[int] = (504, 507, 518),
                  record: bool | Sequence[int] | str = False,
                  overrides: Mapping[str, Mapping[str, float]] | None = None,
-                 nl_iters: int = 2, pf=None, fault_admittance: complex = BOLTED_FAULT):
+                 nl_iters: int = 20, pf=None, fault_admittance: complex = BOLTED_FAULT):
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.case, self.B, self.dt, self.nl_iters = case, int(batch), float(dt), int(nl_iters)
@@ -280,11 +282,11 @@ class Simulator:
             vnl=np.zeros((B, n_nl), complex), theta0=np.zeros((B, self.n_motor)),
             online=np.ones((B, len(self.controlled))), diverged=self.diverged, diverged_at=self.diverged_at,
             topo=np.where((k_on <= 0) & (0 < k_off), code, base), k_on=k_on, k_off=k_off, code=code, base=base,
-            op=op_index, lu=np.zeros((B, n_nl, n_nl), complex), yref=np.zeros((B, n_nl), complex),
-            tref=np.full(B, -1, np.int64), nlres=np.zeros(B))
+            op=op_index, jac=np.zeros((B, 2 * n_nl, 2 * n_nl)), piv=np.zeros((B, 2 * n_nl), np.int64),
+            tref=np.full(B, -1, np.int64), nlcount=np.zeros((B, 2), np.int64), nlres=np.zeros(B))
         self._work = kernel.work(self._sys, self.n_x)
         self._compile_kernels()
-        self._kernels[1](self._sys, self._batch, max(self.nl_iters, 8), self._work)
+        self._kernels[1](self._sys, self._batch, self.nl_iters, self._work)
         self._initial_load, self.init_mismatch = self._initial_load_and_mismatch(order, groups, setups)
         self._trace = [] if self._record else None
         return self.observation()
@@ -373,12 +375,9 @@ class Simulator:
 
     @property
     def network_residual(self) -> np.ndarray:
-        """(B,) the largest change (pu) that the last of the ``nl_iters`` passes of the
-        motor/shed-load solution made to a voltage in any network solve since :meth:`reset`:
-        how far from converged the run's network solutions may be (0 with one pass). On the
-        39-bus cases with the default 2 passes it reaches 0.05-0.065 pu at a fault's switching
-        steps (their trajectories move by at most 0.010 pu with 16 passes); IEEE 300 with 47
-        composite loads does not converge at all (README)."""
+        """(B,) the largest residual (pu) a motor/shed-load solution has left since
+        :meth:`reset`: at most :data:`~exarl.grid.kernel.NL_TOL` when every network solution
+        converged within ``nl_iters`` Newton updates."""
         return self._batch.nlres.copy()
 
     @property

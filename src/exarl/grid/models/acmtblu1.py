@@ -51,7 +51,7 @@ KIND = "load"
 USRLOD = True
 STATES = ("vm", "fm", "thA", "thB")
 #: discrete (event-driven) per-device, per-scenario variables, all float arrays (n, B)
-DISCRETE = ("runA", "runB", "tstA", "tstB", "trst", "fthA", "fthB", "kcon", "kmin", "kuv", "tuv1", "tuv2")
+DISCRETE = ("runA", "runB", "tstA", "tstB", "trst", "fthA", "fthB", "kcon", "kmin", "kuv", "tuv1", "tuv2", "low")
 
 PARAMS = (
     Param("Tstall", 0.033, "s", "stall delay", "nonnegative"),
@@ -182,15 +182,16 @@ def pack(p, derived):
 @jit
 def voltage_terms(c, v, d):
     """The parts of the running admittance that depend on the voltage ``v`` (pu) alone:
-    ``(P0 + dP(v), Q0 + dQ(v), max(v, 1e-6)^2)``; see :func:`running_admittance`. With
-    both parts stalled (discrete state ``d``) or ``v`` below Vstall no unit is on its running
-    curve and the terms are not used: then ``(0, 0, 1)``, without the curve's powers."""
-    if (d[DISC.runA] < 0.5 and d[DISC.runB] < 0.5) or v < c[COEFS.Vstall_a]:
+    ``(P0 + dP(v'), Q0 + dQ(v'), v'^2)`` with ``v' = max(v, Vstall)``; see
+    :func:`running_admittance`. With both parts stalled (discrete state ``d``) or the step
+    begun below Vstall (``low``) no unit is on its running curve and the terms are not used:
+    then ``(0, 0, 1)``, without the curve's powers."""
+    if (d[DISC.runA] < 0.5 and d[DISC.runB] < 0.5) or d[DISC.low] > 0.5:
         return 0.0, 0.0, 1.0
+    v = np.maximum(v, c[COEFS.Vstall_a])
     dp, dq = running_curve(v, c[COEFS.Vbrk_a], c[COEFS.Kp1], c[COEFS.Np1], c[COEFS.Kq1], c[COEFS.Nq1],
                            c[COEFS.Kp2], c[COEFS.Np2], c[COEFS.Kq2], c[COEFS.Nq2])
-    vs = np.maximum(v, 1e-6)
-    return c[COEFS.P0] + dp, c[COEFS.Q0] + dq, vs * vs
+    return c[COEFS.P0] + dp, c[COEFS.Q0] + dq, v * v
 
 
 @jit
@@ -208,11 +209,12 @@ def running_admittance(c, vt, fm):
 def weights(c, d, fonline):
     """The factors of the motor admittance that change only with the discrete state ``d``
     (len(DISCRETE),) and the fraction ``fonline`` not shed: ``(s_run, s_tot)``, system base
-    per unit admittance. ``s_tot`` weighs every connected unit, ``s_run`` those that run."""
+    per unit admittance. ``s_tot`` weighs every connected unit, ``s_run`` those on their
+    running curve: running, in a step begun at or above Vstall."""
     scale = c[COEFS.mscale] * fonline * d[DISC.kuv] * d[DISC.kcon]
     wa = (1.0 - c[COEFS.Frst]) * d[DISC.fthA]
     wb = c[COEFS.Frst] * d[DISC.fthB]
-    s_run = scale * (wa * (d[DISC.runA] > 0.5) + wb * (d[DISC.runB] > 0.5))
+    s_run = scale * (wa * (d[DISC.runA] > 0.5) + wb * (d[DISC.runB] > 0.5)) * (d[DISC.low] < 0.5)
     return s_run, scale * (wa + wb)
 
 
@@ -220,11 +222,10 @@ def weights(c, d, fonline):
 def admittance(c, w, v, x, vt):
     """Equivalent admittance (complex, pu system base) of the motor at voltage ``v`` (pu) from
     its :func:`weights` ``w``, states ``x`` (the measured frequency) and :func:`voltage_terms`
-    ``vt``: running units on the running curve, the others (and every unit below Vstall) the
+    ``vt``: units on the running curve (``w``'s ``s_run``) that admittance, the others the
     stall impedance. Injection ``-Y V``."""
     s_run, s_tot = w
-    s_ok = s_run * (v >= c[COEFS.Vstall_a])
-    return s_ok * running_admittance(c, vt, x[1]) + (s_tot - s_ok) * complex(c[COEFS.ystall_r], c[COEFS.ystall_i])
+    return s_run * running_admittance(c, vt, x[1]) + (s_tot - s_run) * complex(c[COEFS.ystall_r], c[COEFS.ystall_i])
 
 
 @jit
@@ -249,7 +250,7 @@ def derivatives(c, x, d, vc, fbus, dx, vt):
     dx[0] = (v - vm) / c[COEFS.Tv]
     dx[1] = (fbus - fm) / c[COEFS.Tf]
     # thermal input I^2 Rstall with I = |Y| V of the unit's branch (running or stalled)
-    ok = v >= c[COEFS.Vstall_a]
+    ok = d[DISC.low] < 0.5
     yrun = running_admittance(c, vt, fm)
     y2run = yrun.real * yrun.real + yrun.imag * yrun.imag
     for part, run in ((2, d[DISC.runA]), (3, d[DISC.runB])):
@@ -260,8 +261,9 @@ def derivatives(c, x, d, vc, fbus, dx, vt):
 @jit
 def _stall_and_restart(c, d, v, dt):
     """Stall timers of both parts, stall after Tstall below Vstall, restart of part B after
-    Trestart above Vrst."""
+    Trestart above Vrst; ``low``: the next step begins below Vstall."""
     low = v < c[COEFS.Vstall_a]
+    d[DISC.low] = 1.0 * low
     for run, tst in ((DISC.runA, DISC.tstA), (DISC.runB, DISC.tstB)):
         d[tst] = d[tst] + dt if d[run] > 0.5 and low else 0.0
         if d[tst] > c[COEFS.Tstall]:
