@@ -70,7 +70,7 @@ from exarl.grid.network import lu_factor, lu_solve
 __all__ = ["Family", "Network", "System", "Batch", "Record", "work", "entry", "entry_points", "entry_points_for"]
 
 OMEGA_B = 2.0 * np.pi * 60.0
-#: tolerance of the nonlinear-bus solution: largest residual of its equations (pu)
+#: tolerance of the nonlinear-bus solution: Euclidean norm of its equations' residual (pu)
 NL_TOL = 1e-6
 #: a kept Jacobian is refactored when an update leaves more than this share of the residual
 SLOW = 0.1
@@ -338,10 +338,12 @@ def _solve_nl(m, t, x, d, online, iters, wk, ref):
     solve to solve and step to step (a chord method) while an update leaves at most
     :data:`SLOW` of the residual; else it is refactored at the point and the update redone.
     A fresh Jacobian's update that does not reduce the residual is halved (down to
-    :data:`MIN_STEP`); a solve that does not converge ends at the best point it saw (a
-    bolted fault can leave the loads asking more than the network delivers: no solution near
-    the last one, the voltage past the nose of its P-V curve). ``count`` gets the updates and
-    factorisations. Returns the residual left (pu; at most NL_TOL when converged)."""
+    :data:`MIN_STEP`); where even that does not, the solve is at a local minimum of the
+    residual -- a bolted fault can leave the loads asking more than the network delivers near
+    the last solution, past the nose of a bus's P-V curve -- and takes :data:`SLIDE_PASSES`
+    fixed-point passes (Newton without the loads' slope), which slide towards the low branch,
+    before Newton goes on. A solve that does not converge ends at the best point it saw.
+    ``count`` gets the updates and factorisations. Returns the residual left (pu; at most NL_TOL when converged)."""
     z, tref, count = m.net.znn[t], ref[2], ref[3]
     res = _evaluate(m, x, d, online, z, wk, not wk.vt_ok[0])
     best = res
