@@ -152,6 +152,22 @@ def test_callback_stops_the_run_cleanly_and_it_resumes(tmp_path):
     np.testing.assert_array_equal(resumed.theta, full.theta)
 
 
+def test_callbacks_see_the_row_the_built_in_ones_wrote(tmp_path):
+    """The built-in callbacks run first on the same row: a user's callback sees the evaluation's
+    columns exactly when metrics.csv has them, and the checkpoints the built-in one saved."""
+    seen = []
+
+    def watch(row, run_dir):
+        seen.append((row["iteration"], row.get("eval_return"), run_dir.checkpoints.latest().state.iteration
+                     if row["iteration"] >= 2 else None))
+
+    run = exarl.train(_config(train={"iterations": 4, "eval_every": 2}), out=tmp_path / "r", callbacks=[watch])
+    assert [s[0] for s in seen] == [r["iteration"] for r in run.metrics] == [1, 2, 3, 4]
+    assert [s[1] for s in seen] == [r["eval_return"] for r in run.metrics]
+    assert [s[1] is None for s in seen] == [True, False, True, False]
+    assert [s[2] for s in seen] == [None, 2, 2, 4]
+
+
 def test_episodes_per_candidate_average(tmp_path):
     run = exarl.train(_config(agent={"episodes_per_candidate": 2}, train={"iterations": 1}), out=tmp_path / "r")
     assert run.state.env_steps == 8 * 2 * 50

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from exarl import seeding
+from exarl.callbacks import Callback
 from exarl.config import Config, from_dict, load_config
 from exarl.envs import EnvConfig, make_pool
 from exarl.errors import EnvError, cut
@@ -17,14 +18,14 @@ from exarl.policies import ActionHead
 from exarl.policy_file import build_policy, read_policy_file
 from exarl.rollout import run_episodes
 from exarl.session import build
-from exarl.trainer import Callback, Run
+from exarl.trainer import Run
 
 
 def train(config: Config | dict | str | Path, out: str | Path | None = None,
           callbacks: Sequence[Callback] = ()) -> Run:
     """Train a policy; ``config`` is a Config, a nested dict of sections or a TOML path.
 
-    ``callbacks`` run after every iteration (:data:`exarl.trainer.Callback`): each gets the
+    ``callbacks`` run after every iteration (:mod:`exarl.callbacks`): each gets the
     iteration's metrics row and, by name, ``state``, ``run_dir`` or ``trainer``; one returning
     ``False`` ends the run there, checkpoint, policy and metrics written (``Run.stopped``).
 

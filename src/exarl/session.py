@@ -26,6 +26,7 @@ from typing import Any
 from exarl import seeding
 from exarl.actor import Actor
 from exarl.agents import agent_type, make_agent
+from exarl.callbacks import Callback
 from exarl.config import Config
 from exarl.envs import make_pool, probe_spaces
 from exarl.errors import ExarlError
@@ -34,7 +35,7 @@ from exarl.policies import ActionHead, Policy
 from exarl.policy_file import policy_meta
 from exarl.runs import Checkpoint, RunDir
 from exarl.threads import pin_blas_threads
-from exarl.trainer import Callback, Run, Trainer
+from exarl.trainer import Run, Trainer
 from exarl.workflows import Workflow, mpi
 from exarl.workflows.comm import Layout, WorkerError, check_launch
 from exarl.workflows.sync import LocalSync

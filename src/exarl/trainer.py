@@ -1,4 +1,5 @@
-"""The training loop: ask -> workflow -> tell, with metrics, evaluation and checkpoints.
+"""The training loop: ask -> workflow -> tell, then the callbacks (evaluation, metrics and
+checkpoints among them: :mod:`exarl.callbacks`).
 
 The trainer is handed everything it drives, built once (:mod:`exarl.session`): the agent, the
 workflow, the run directory, its own settings (:class:`TrainConfig`, the ``[train]`` section)
@@ -7,15 +8,15 @@ and the policy file's description of the policy.
 
 from __future__ import annotations
 
-import inspect
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from exarl.agents import SearchState
+from exarl.callbacks import BUILTIN, Callback, keywords
 from exarl.jobs import Agent, EvalSpec
 from exarl.runs import RunDir
 from exarl.workflows import WORKFLOWS, Workflow
@@ -117,33 +118,28 @@ class Run:
         return evals[-1] if evals else None
 
 
-#: Called after every iteration with its metrics row, and with those of the keyword arguments
-#: ``state`` (the :class:`SearchState`), ``run_dir`` (the :class:`RunDir`) and ``trainer`` that it
-#: names (all if it takes ``**kwargs``); returning ``False`` stops the run cleanly (SB3's
-#: ``on_step`` convention).
-Callback = Callable[..., "bool | None"]
-CALLBACK_KEYWORDS = ("state", "run_dir", "trainer")
-
-
 class Trainer:
-    """Drives one run of ``agent`` over ``workflow`` into ``run_dir``; ``callbacks``
-    (:data:`Callback`) after every iteration, in order. ``policy_meta``: the policy file's
-    description of the policy (:func:`exarl.policy_file.policy_meta`); ``fixed_eval_seeds``:
-    evaluation episode e starts from env seed e (the agent's ``env_seeds = "fixed"``)."""
+    """Drives one run of ``agent`` over ``workflow`` into ``run_dir``; after every iteration the
+    built-in callbacks (:data:`exarl.callbacks.BUILTIN`: evaluation, metrics, checkpoints), then
+    ``callbacks``, in order. ``policy_meta``: the policy file's description of the policy
+    (:func:`exarl.policy_file.policy_meta`); ``fixed_eval_seeds``: evaluation episode e starts
+    from env seed e (the agent's ``env_seeds = "fixed"``)."""
 
     def __init__(self, agent: Agent, workflow: Workflow, run_dir: RunDir, settings: TrainConfig, policy_meta: dict,
                  callbacks: Sequence[Callback] = (), fixed_eval_seeds: bool = False):
         self.agent, self.workflow, self.run_dir, self.settings = agent, workflow, run_dir, settings
         self.policy_meta, self.fixed_eval_seeds = policy_meta, fixed_eval_seeds
-        self.callbacks = [(cb, _keywords(cb)) for cb in callbacks]
+        self.callbacks = [(cb, keywords(cb)) for cb in (*BUILTIN, *callbacks)]
 
-    def _done(self, state: SearchState) -> bool:
+    def done(self, state: SearchState) -> bool:
+        """Is the run at its end (iterations or env-step budget)?"""
         t = self.settings
         return state.iteration >= t.iterations or (t.max_env_steps > 0 and state.env_steps >= t.max_env_steps)
 
-    def _eval_due(self, state: SearchState) -> bool:
+    def eval_due(self, state: SearchState) -> bool:
+        """Is an evaluation due after ``state``'s iteration?"""
         every = self.settings.eval_every
-        return self._done(state) or (every > 0 and state.iteration % every == 0)
+        return self.done(state) or (every > 0 and state.iteration % every == 0)
 
     def train(self, state: SearchState, wall_time_s: float = 0.0) -> Run:
         """Train from ``state`` (``wall_time_s`` already spent on it) to the end of the run."""
@@ -152,23 +148,15 @@ class Trainer:
         interrupted = stopped = False
         try:
             try:
-                while not self._done(state):
+                while not self.done(state):
                     t0 = time.perf_counter()
                     spec = self.agent.ask(state)
                     results = self.workflow.run_candidates(spec)
                     t1 = time.perf_counter()
                     state, row = self.agent.tell(state, spec, results)
                     t2 = time.perf_counter()
-                    if self._eval_due(state):
-                        returns = self.evaluate(state)
-                        row.update(eval_return=float(returns.mean()), eval_std=float(returns.std()))
-                    t3 = time.perf_counter()
-                    row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t3 - start,
-                               rollout_s=t1 - t0, update_s=t2 - t1, eval_s=t3 - t2)
-                    self._record_timing(state.iteration, t3 - t0, t2 - t1, row)
-                    run_dir.metrics.append(row)
-                    if state.iteration % t.checkpoint_every == 0:
-                        run_dir.checkpoints.save(state, t3 - start, t.keep_checkpoints)
+                    row.update(iteration=state.iteration, env_steps=state.env_steps, wall_time_s=t2 - start,
+                               rollout_s=t1 - t0, update_s=t2 - t1, eval_s=0.0)
                     if self._callbacks_stop(row, state):
                         stopped = True
                         break
@@ -186,20 +174,8 @@ class Trainer:
     def _callbacks_stop(self, row: dict, state: SearchState) -> bool:
         """Call every callback on ``row``; did one return False?"""
         offered = {"state": state, "run_dir": self.run_dir, "trainer": self}
-        answers = [cb(dict(row), **{k: offered[k] for k in names}) for cb, names in self.callbacks]
+        answers = [cb(row, **{k: offered[k] for k in names}) for cb, names in self.callbacks]
         return any(a is False for a in answers)
-
-    def _record_timing(self, iteration: int, wall_s: float, update_s: float, row: dict) -> None:
-        """Per-rank rollout / communication / update / idle seconds into timing.csv; summary into row."""
-        take = getattr(self.workflow, "take_timing", None)
-        if take is None:
-            return
-        rows = take(iteration, wall_s, update_s)
-        self.run_dir.metrics.append_timing(rows)
-        learner = next(r for r in rows if r["rank"] == 0)
-        actors = [r for r in rows if r["role"] != "learner"]
-        row.update(comm_s=learner["comm_s"], idle_s=learner["idle_s"],
-                   utilization=float(np.mean([r["utilization"] for r in actors])) if actors else 0.0)
 
     def eval_spec(self, state: SearchState) -> EvalSpec:
         """The evaluation of ``state``'s theta itself: ``eval_episodes`` seeded episodes."""
@@ -214,14 +190,3 @@ class Trainer:
     def save_policy(self, state: SearchState) -> None:
         meta = {**self.policy_meta, "iteration": state.iteration, "env_steps": state.env_steps}
         self.run_dir.save_policy(state.theta, self.agent.normalizer(state), meta)
-
-
-def _keywords(callback: Callback) -> tuple[str, ...]:
-    """The keyword arguments (:data:`CALLBACK_KEYWORDS`) ``callback`` takes."""
-    try:
-        params = inspect.signature(callback).parameters.values()
-    except (TypeError, ValueError):  # a builtin without a signature: the row alone
-        return ()
-    if any(p.kind is p.VAR_KEYWORD for p in params):
-        return CALLBACK_KEYWORDS
-    return tuple(p.name for p in params if p.name in CALLBACK_KEYWORDS)
