@@ -399,7 +399,7 @@ def test_governor_speed_steps_by_hand():
 @pytest.mark.parametrize("kc_ifd", [0.5, 2.0, 5.0])
 def test_exac1_initial_exciter_voltage_on_each_rectifier_piece(kc_ifd):
     """VE FEX(KC Ifd / VE) = Efd0 for IN on FEX's first, second and third piece."""
-    from exarl.grid.models.exac1 import exciter_voltage
+    from exarl.grid.models.excitation import exciter_voltage
     from exarl.grid.models.lag import rectifier
     ve = exciter_voltage(np.array([[2.0]]), np.array([[kc_ifd]]))[0, 0]
     assert ve * rectifier(kc_ifd / ve) == pytest.approx(2.0, rel=1e-12)

@@ -61,7 +61,7 @@ def test_declarations(name):
 
 def test_every_model_is_registered_once():
     assert len(set(MODULES)) == len(MODULES) == len(REGISTRY)
-    model_files = {p.stem for p in (GRID / "models").glob("*.py")} - {"__init__", "base", "lag"}
+    model_files = {p.stem for p in (GRID / "models").glob("*.py")} - {"__init__", "base", "lag", "excitation"}
     assert model_files == {n.lower() for n in REGISTRY}                # every model module is registered
 
 

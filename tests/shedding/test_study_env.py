@@ -139,6 +139,7 @@ def test_a_study_file_needs_its_case(study_file):
     ({"fault_start": 1.0, "fault_starts": [1.0]}, "fault_start or fault_starts, not both"),
     ({"dyr": "x.dyr"}, "dyr = 'x.dyr' goes with a PSS/E raw case"),
     ({"study": "my.json"}, "study = 'my.json' must be one of .* \\(no such file\\)"),
+    ({"study": "/tmp"}, "study = '/tmp' must be one of .* \\(a directory\\)"),
     ({"study": "ieee300"}, "RLGC's testData/IEEE300 folder"),
     ({"study": 3}, "study = 3 must be one of ieee39, ieee300, ieee300_46"),
     ({"observe_deviation": "yes"}, "observe_deviation = 'yes' must be true or false"),

@@ -117,8 +117,10 @@ def study_on_case(study="ieee39", case=None, dyr=None) -> tuple[Study, Case, Pow
         builtin, name = Builtin(study), Path(study).stem
     else:
         hint = did_you_mean(study, BUILTIN_STUDIES) if isinstance(study, str) else ""
+        what = ("a directory" if isinstance(study, (str, os.PathLike)) and Path(study).is_dir()
+                else "no such file")
         raise EnvError(f"study = {cut(repr(study))}{hint} must be one of {', '.join(BUILTIN_STUDIES)} or an RLGC "
-                       "study file (no such file)")
+                       f"study file ({what})")
     if case is not None and builtin.files and Path(case).is_dir():
         case, dyr = (str(Path(case) / f) for f in builtin.files)
     case = case or builtin.case

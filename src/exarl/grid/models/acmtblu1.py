@@ -42,8 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import LoadInit, Param, Values, clip, coefficients, jit, magnitude, power
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import LoadInit, Param, Values, clip, coefficients, jit, magnitude, packer, power
 
 NAME = "ACMTBLU1"
 KIND = "load"
@@ -174,9 +173,7 @@ def _check_initial_point(p, d, pmw, v0, where) -> None:
         raise CaseError("; ".join(problems), record=NAME)
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

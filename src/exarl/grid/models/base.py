@@ -111,6 +111,15 @@ def pack(p: Mapping[str, np.ndarray], derived: Mapping[str, np.ndarray], coefs) 
                                            for k in coefs._fields]))
 
 
+def packer(coefs):
+    """A model's ``pack(p, derived)``: its coefficient rows (n, len(coefs)) (:func:`pack`) of
+    the parameters ``p`` and ``init``'s derived values."""
+    def pack_model(p, derived):
+        return pack(p, derived, coefs)
+
+    return pack_model
+
+
 class Values(Mapping):
     """A frozen table of per-device values: name -> read-only array ``(n, 1)`` (one row per
     device). The parameters of a model (:func:`build_params`) and its derived values

@@ -18,8 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import LoadInit, Param, Values, clip, coefficients, jit
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import LoadInit, Param, Values, clip, coefficients, jit, packer
 
 NAME = "CMLDELEC"
 KIND = "load"
@@ -57,9 +56,7 @@ def init(p, s0, v0, base_mva, where) -> LoadInit:
     return LoadInit(np.zeros((0,) + p0.shape), disc, Values(dict(P0=p0, Q0=q0)), p0 + 1j * q0)
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

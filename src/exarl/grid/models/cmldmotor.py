@@ -37,8 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import LoadInit, Param, Values, coefficients, jit, power
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import LoadInit, Param, Values, coefficients, jit, packer, power
 
 NAME = "CMLDMOTOR"
 KIND = "load"
@@ -151,9 +150,7 @@ def init(p, s0, v0, base_mva, where) -> LoadInit:
     return LoadInit(np.stack([e1.real, e1.imag, s]), disc, Values(d), v0 * np.conj(i0) * mva / base_mva)
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import LoadInit, Param, Values, coefficients, jit, power
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import LoadInit, Param, Values, coefficients, jit, packer, power
 
 NAME = "CMLDSTATIC"
 KIND = "load"
@@ -58,9 +57,7 @@ def init(p, s0, v0, base_mva, where) -> LoadInit:
     return LoadInit(np.ones((1,) + p0.shape), np.zeros((p0.shape[0], 0)), Values(d), p0 + 1j * q0)
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -16,29 +16,23 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.models import exac1
-from exarl.grid.models.base import ControlInit, ExciterInput, Param
+from exarl.grid.models.base import ControlInit, ExciterInput
+from exarl.grid.models.excitation import OUTPUT_LIMITS, SATURATION, shared
+from exarl.grid.models.lag import crossed_limits
 
 NAME = "ESAC1A"
 KIND = "exciter"
 STATES = exac1.STATES
 FIELD_CURRENT = True
 
-_P = {q.name: q for q in exac1.PARAMS}
-PARAMS = (
-    _P["TR"], _P["TB"], _P["TC"], _P["KA"], _P["TA"],
-    Param("VAMAX", None, "pu", "regulator (lag) upper limit"),
-    Param("VAMIN", None, "pu", "regulator (lag) lower limit"),
-    _P["TE"], _P["KF"], _P["TF"], _P["KC"], _P["KD"], _P["KE"], _P["E1"], _P["SE1"], _P["E2"], _P["SE2"],
-    Param("VRMAX", None, "pu", "regulator output upper limit"),
-    Param("VRMIN", None, "pu", "regulator output lower limit"),
-)
+PARAMS = (*shared("TR", "TB", "TC", "KA", "TA", "VAMAX", "VAMIN", "TE", "KF", "TF", "KC", "KD", "KE"), *SATURATION,
+          *OUTPUT_LIMITS)
 COEFS = exac1.COEFS
 
 
 def check(p):
     """:func:`exarl.grid.models.exac1.check` and crossed VAMIN/VAMAX."""
-    bad = exac1.check(p)
-    return bad + [(i, "VAMIN > VAMAX") for i in np.flatnonzero(p["VAMIN"][:, 0] > p["VAMAX"][:, 0])]
+    return exac1.check(p) + crossed_limits(p, ("VAMAX", "VAMIN"))
 
 
 def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:

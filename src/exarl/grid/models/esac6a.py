@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.errors import CaseError
-from exarl.grid.models import exac1
 from exarl.grid.models.base import (
     ControlInit,
     ExciterInput,
@@ -37,33 +35,31 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
-    quadratic_saturation,
-    saturation,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out, rectifier
+from exarl.grid.models.excitation import SATURATION, SHARED, field_voltage, rectifier_start, shared
+from exarl.grid.models.lag import crossed_limits, lag_out, lag_rate, leadlag_out, rectifier, unrealisable_leadlags
 
 NAME = "ESAC6A"
 KIND = "exciter"
 STATES = ("vm", "xa", "xl", "ve", "xh")
 FIELD_CURRENT = True
 
-_P = {q.name: q for q in exac1.PARAMS}
 PARAMS = (
-    _P["TR"], _P["KA"], Param("TA", None, "s", "regulator lag time constant", "positive"),
+    *shared("TR", "KA"), Param("TA", None, "s", "regulator lag time constant", "positive"),
     Param("TK", 0.0, "s", "regulator lead time constant", "nonnegative"),
-    _P["TB"], _P["TC"],
+    *shared("TB", "TC"),
     Param("VAMAX", None, "pu", "regulator output upper limit"),
     Param("VAMIN", None, "pu", "regulator output lower limit"),
     Param("VRMAX", None, "pu", "exciter field voltage upper limit (times |Vt|)"),
     Param("VRMIN", None, "pu", "exciter field voltage lower limit (times |Vt|)"),
-    _P["TE"],
+    SHARED["TE"],
     Param("VFELIM", 0.0, "pu", "exciter field current limit reference"),
     Param("KH", 0.0, "pu", "field current limiter gain", "nonnegative"),
     Param("VHMAX", 0.0, "pu", "field current limiter upper limit", "nonnegative"),
     Param("TH", 0.0, "s", "field current limiter lag time constant", "nonnegative"),
     Param("TJ", 0.0, "s", "field current limiter lead time constant", "nonnegative"),
-    _P["KC"], _P["KD"], _P["KE"], _P["E1"], _P["SE1"], _P["E2"], _P["SE2"],
+    *shared("KC", "KD", "KE"), *SATURATION,
 )
 
 #: ``vamax``..``vrmin``: the limits in effect (``vr..`` in units of |Vt|)
@@ -73,28 +69,14 @@ COEFS = coefficients("TR", "KA", "TA", "TK", "TB", "TC", "vamax", "vamin", "vrma
 
 def check(p):
     """Unrealisable lead-lags and crossed limits, as messages (index, text)."""
-    bad = []
-    for i in range(p["KA"].shape[0]):
-        if p["TC"][i, 0] > 0 and p["TB"][i, 0] == 0:
-            bad.append((i, "lead-lag with TC > 0 needs TB > 0"))
-        if p["TJ"][i, 0] > 0 and p["TH"][i, 0] == 0:
-            bad.append((i, "field current limiter lead TJ > 0 needs TH > 0"))
-        for hi, lo in (("VAMAX", "VAMIN"), ("VRMAX", "VRMIN")):
-            if p[lo][i, 0] > p[hi][i, 0]:
-                bad.append((i, f"{lo} > {hi}"))
-    return bad
+    return (unrealisable_leadlags(p, ("TC", "TB"), ("TJ", "TH"))
+            + crossed_limits(p, ("VAMAX", "VAMIN"), ("VRMAX", "VRMIN")))
 
 
 def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     """States for field voltage ``efd0`` (n, 1) at the inputs ``u0``; derived: saturation,
     ``Vref`` and the limits in effect (module docstring)."""
-    sat_a, sat_b = quadratic_saturation(p["SE1"], p["SE2"], np.where(p["E1"] > 0, p["E1"], 1.0),
-                                        np.where(p["E2"] > 0, p["E2"], 1.2))
-    ve = exac1.exciter_voltage(efd0, p["KC"] * u0.ifd)
-    if np.any(np.isnan(ve)):
-        raise CaseError(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(np.isnan(ve[:, 0]))]}: "
-                        f"the rectifier cannot deliver the initial Efd (KC LadIfd / VE > 1): check KC", record=NAME)
-    vfe = p["KE"] * ve + saturation.py_func(ve, sat_a, sat_b) * ve + p["KD"] * u0.ifd
+    ve, vfe, sat_a, sat_b = rectifier_start(p, efd0, u0.ifd, where, NAME)
     vh_in = p["KH"] * (vfe - p["VFELIM"])
     vh = np.clip(vh_in, 0.0, p["VHMAX"])
     vt0 = np.abs(u0.vt)
@@ -107,9 +89,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0, vi0, vfe, ve, vh_in]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit
@@ -117,7 +97,7 @@ def _chain(c, x, u):
     """``(|Vt|, vi, vfe, vh_in, vah, vr)`` of one device at the inputs ``u``."""
     vt = magnitude(u[0])
     ve = x[3]
-    vfe = (c[COEFS.KE] + saturation(ve, c[COEFS.satA], c[COEFS.satB])) * ve + c[COEFS.KD] * u[2]
+    vfe = field_voltage(ve, u[2], c[COEFS.KE], c[COEFS.satA], c[COEFS.satB], c[COEFS.KD])
     vi = c[COEFS.Vref] - lag_out(x[0], vt, c[COEFS.TR]) + u[3]
     va = clip(c[COEFS.KA] * leadlag_out(x[1], vi, c[COEFS.TK], c[COEFS.TA]), c[COEFS.vamin], c[COEFS.vamax])
     vh_in = c[COEFS.KH] * (vfe - c[COEFS.VFELIM])

@@ -33,15 +33,6 @@ def as_exdc1(p) -> Values:
     return Values({**p, "vtlim": np.ones_like(p["KA"]), "VRMAX": np.where(p["VRMAX"] == 0, UNLIMITED, p["VRMAX"])})
 
 
-def init(p, efd0, u0, where=None):
-    """:func:`exarl.grid.models.exdc1.init` of :func:`as_exdc1`."""
-    return exdc1.init(as_exdc1(p), efd0, u0, where)
-
-
-def pack(p, derived):
-    """:func:`exarl.grid.models.exdc1.pack` (``vtlim`` is among the derived values)."""
-    return exdc1.pack(as_exdc1(p), derived)
-
-
+init, pack = exdc1.mapped(as_exdc1)
 efd = exdc1.efd
 derivatives = exdc1.derivatives

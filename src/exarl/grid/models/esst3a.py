@@ -34,9 +34,20 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out, nonwindup_rate, rectifier, rectifier_np
+from exarl.grid.models.excitation import SHARED, shared
+from exarl.grid.models.lag import (
+    algebraic_loops,
+    crossed_limits,
+    lag_out,
+    lag_rate,
+    leadlag_out,
+    nonwindup_rate,
+    rectifier,
+    rectifier_np,
+    unrealisable_leadlags,
+)
 
 NAME = "ESST3A"
 KIND = "exciter"
@@ -45,21 +56,16 @@ FIELD_CURRENT = True
 TERMINAL_CURRENT = True
 
 PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
+    SHARED["TR"],
     Param("VIMAX", None, "pu", "voltage error upper limit"),
     Param("VIMIN", None, "pu", "voltage error lower limit"),
     Param("KM", None, "pu", "forward gain of the inner loop", "positive"),
-    Param("TC", 0.0, "s", "lead-lag lead time constant", "nonnegative"),
-    Param("TB", 0.0, "s", "lead-lag lag time constant", "nonnegative"),
-    Param("KA", None, "pu", "regulator gain", "positive"),
-    Param("TA", 0.0, "s", "regulator time constant", "nonnegative"),
-    Param("VRMAX", None, "pu", "regulator upper limit"),
-    Param("VRMIN", None, "pu", "regulator lower limit"),
+    *shared("TC", "TB", "KA", "TA", "VRMAX", "VRMIN"),
     Param("KG", 0.0, "pu", "inner-loop feedback gain", "nonnegative"),
     Param("KP", None, "pu", "potential-source gain magnitude", "positive"),
     Param("KI", 0.0, "pu", "current-source gain", "nonnegative"),
     Param("VBMAX", None, "pu", "power-source voltage upper limit", "positive"),
-    Param("KC", 0.0, "pu", "rectifier loading factor (commutating reactance)", "nonnegative"),
+    SHARED["KC"],
     Param("XL", 0.0, "pu", "reactance of the potential source", "nonnegative"),
     Param("VGMAX", None, "pu", "inner-loop feedback upper limit"),
     Param("THETAP", 0.0, "deg", "potential-source phase angle"),
@@ -76,16 +82,8 @@ COEFS = coefficients("TR", "VIMAX", "VIMIN", "KM", "TC", "TB", "KA", "TA", "vrma
 
 def check(p):
     """Unrealisable blocks, algebraic loops and crossed limits, as messages (index, text)."""
-    bad = []
-    for i in range(p["KA"].shape[0]):
-        if p["TC"][i, 0] > 0 and p["TB"][i, 0] == 0:
-            bad.append((i, "lead-lag with TC > 0 needs TB > 0"))
-        if p["TM"][i, 0] == 0 and p["KG"][i, 0] > 0:
-            bad.append((i, "TM = 0 with KG > 0 is an algebraic loop through Efd: give TM > 0"))
-        for hi, lo in (("VIMAX", "VIMIN"), ("VRMAX", "VRMIN"), ("VMMAX", "VMMIN")):
-            if p[lo][i, 0] > p[hi][i, 0]:
-                bad.append((i, f"{lo} > {hi}"))
-    return bad
+    return (unrealisable_leadlags(p, ("TC", "TB")) + algebraic_loops(p, ("TM", "KG"))
+            + crossed_limits(p, ("VIMAX", "VIMIN"), ("VRMAX", "VRMIN"), ("VMMAX", "VMMIN")))
 
 
 def _source(kp, kx, vt, it, kc, ifd):
@@ -114,9 +112,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0, vi0, vr0, vm0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

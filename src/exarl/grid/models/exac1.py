@@ -23,48 +23,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.errors import CaseError
 from exarl.grid.models.base import (
     UNLIMITED,
     ControlInit,
     ExciterInput,
-    Param,
     Values,
     clip,
     coefficients,
     jit,
     magnitude,
     moved_limits,
-    quadratic_saturation,
-    saturation,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out, nonwindup_rate, rectifier
+from exarl.grid.models.excitation import SATURATION, field_voltage, rectifier_start, shared
+from exarl.grid.models.lag import (
+    algebraic_loops,
+    crossed_limits,
+    lag_out,
+    lag_rate,
+    leadlag_out,
+    nonwindup_rate,
+    rectifier,
+    unrealisable_leadlags,
+)
 
 NAME = "EXAC1"
 KIND = "exciter"
 STATES = ("vm", "vll", "vr", "ve", "xf")
 FIELD_CURRENT = True
 
-PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
-    Param("TB", 0.0, "s", "lead-lag lag time constant", "nonnegative"),
-    Param("TC", 0.0, "s", "lead-lag lead time constant", "nonnegative"),
-    Param("KA", None, "pu", "regulator gain", "positive"),
-    Param("TA", 0.0, "s", "regulator time constant", "nonnegative"),
-    Param("VRMAX", None, "pu", "regulator upper limit"),
-    Param("VRMIN", None, "pu", "regulator lower limit"),
-    Param("TE", None, "s", "exciter time constant", "positive"),
-    Param("KF", 0.0, "pu", "rate feedback gain", "nonnegative"),
-    Param("TF", None, "s", "rate feedback time constant", "positive"),
-    Param("KC", 0.0, "pu", "rectifier loading factor (commutating reactance)", "nonnegative"),
-    Param("KD", 0.0, "pu", "demagnetising factor of the field current", "nonnegative"),
-    Param("KE", None, "pu", "exciter field proportional constant"),
-    Param("E1", 0.0, "pu", "exciter voltage of the first saturation point", "nonnegative"),
-    Param("SE1", 0.0, "pu", "saturation at E1", "nonnegative"),
-    Param("E2", 0.0, "pu", "exciter voltage of the second saturation point", "nonnegative"),
-    Param("SE2", 0.0, "pu", "saturation at E2", "nonnegative"),
-)
+PARAMS = (*shared("TR", "TB", "TC", "KA", "TA", "VRMAX", "VRMIN", "TE", "KF", "TF", "KC", "KD", "KE"), *SATURATION)
 
 #: ``vamax``/``vamin``: the regulator lag's non-windup limits in effect; ``vrmax``/``vrmin``:
 #: a clamp of its output (EXAC1: none); ``vemin``: VE's lower limit (EXAC1: none)
@@ -74,43 +62,15 @@ COEFS = coefficients("TR", "TB", "TC", "KA", "TA", "vamax", "vamin", "vrmax", "v
 
 def check(p):
     """Unrealisable blocks, algebraic loops and crossed limits, as messages (index, text)."""
-    bad = []
-    for i in range(p["KA"].shape[0]):
-        if p["TC"][i, 0] > 0 and p["TB"][i, 0] == 0:
-            bad.append((i, "lead-lag with TC > 0 needs TB > 0"))
-        if p["TA"][i, 0] == 0 and p["KF"][i, 0] > 0:
-            bad.append((i, "TA = 0 with rate feedback KF > 0 is an algebraic loop: give TA > 0"))
-        if p["VRMIN"][i, 0] > p["VRMAX"][i, 0]:
-            bad.append((i, "VRMIN > VRMAX"))
-    return bad
-
-
-def exciter_voltage(efd0, kc_ifd):
-    """VE (n, 1) with ``VE FEX(kc_ifd / VE) = efd0``: the piece of FEX that holds its own IN."""
-    i = np.asarray(kc_ifd, float)
-    cand = [efd0 + 0.577 * i,                                  # IN <= 0.433: Efd = VE - 0.577 KC Ifd
-            np.sqrt((efd0 ** 2 + i ** 2) / 0.75),              # IN <= 0.75: Efd^2 = 0.75 VE^2 - (KC Ifd)^2
-            efd0 / 1.732 + i]                                  # IN <= 1: Efd = 1.732 (VE - KC Ifd)
-    edges = [(-np.inf, 0.433), (0.433, 0.75), (0.75, 1.0)]
-    ve = np.full(np.shape(efd0), np.nan)
-    for c, (lo, hi) in zip(cand, edges):
-        i_n = np.where(c > 0, i / np.where(c > 0, c, 1.0), np.inf)
-        ve = np.where(np.isnan(ve) & (i_n > lo - 1e-12) & (i_n <= hi + 1e-12), c, ve)
-    return ve
+    return (unrealisable_leadlags(p, ("TC", "TB")) + algebraic_loops(p, ("TA", "KF"))
+            + crossed_limits(p, ("VRMAX", "VRMIN")))
 
 
 def initial(p, efd0, u0: ExciterInput, where, name, limits):
     """States and derived values at ``efd0``, ``u0`` for the regulator limits ``limits``:
     ``(lag upper, lag lower, clamp upper, clamp lower)`` parameter names (a clamp None: none)
     and VE's lower limit ``vemin`` (n, 1); a limit beyond the initial VR moves to it (warned)."""
-    sat_a, sat_b = quadratic_saturation(p["SE1"], p["SE2"], np.where(p["E1"] > 0, p["E1"], 1.0),
-                                        np.where(p["E2"] > 0, p["E2"], 1.2))
-    ve = exciter_voltage(efd0, p["KC"] * u0.ifd)
-    if np.any(np.isnan(ve)):
-        bad = np.flatnonzero(np.isnan(ve[:, 0]))
-        raise CaseError(f"{name} {[where[i] if where else i for i in bad]}: the rectifier cannot deliver the "
-                        f"initial Efd (KC LadIfd / VE > 1): check KC", record=name)
-    vfe = p["KE"] * ve + saturation.py_func(ve, sat_a, sat_b) * ve + p["KD"] * u0.ifd
+    ve, vfe, sat_a, sat_b = rectifier_start(p, efd0, u0.ifd, where, name)
     hi, lo, chi, clo, vemin = limits
     big = np.full_like(vfe, UNLIMITED)
     moves = [("vamax", hi, vfe > p[hi], vfe), ("vamin", lo, vfe < p[lo], vfe)]
@@ -131,9 +91,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return initial(p, efd0, u0, where, NAME, ("VRMAX", "VRMIN", None, None, np.full_like(efd0, -UNLIMITED)))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit
@@ -141,7 +99,7 @@ def _chain(c, x, u):
     """``(|Vt|, vi, va, vr, ve, vfe)`` of one device at the inputs ``u``."""
     vt = magnitude(u[0])
     ve = x[3]
-    vfe = (c[COEFS.KE] + saturation(ve, c[COEFS.satA], c[COEFS.satB])) * ve + c[COEFS.KD] * u[2]
+    vfe = field_voltage(ve, u[2], c[COEFS.KE], c[COEFS.satA], c[COEFS.satB], c[COEFS.KD])
     vf = c[COEFS.KF] * (vfe - x[4]) / c[COEFS.TF]
     vi = c[COEFS.Vref] - lag_out(x[0], vt, c[COEFS.TR]) - vf + u[3]
     va = leadlag_out(x[1], vi, c[COEFS.TC], c[COEFS.TB])

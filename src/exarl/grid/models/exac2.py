@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.errors import CaseError
 from exarl.grid.models import exac1
 from exarl.grid.models.base import (
     ControlInit,
@@ -35,31 +34,26 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
-    quadratic_saturation,
-    saturation,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out, nonwindup_rate, rectifier
+from exarl.grid.models.excitation import OUTPUT_LIMITS, SATURATION, SHARED, field_voltage, rectifier_start, shared
+from exarl.grid.models.lag import crossed_limits, lag_out, lag_rate, leadlag_out, nonwindup_rate, rectifier
 
 NAME = "EXAC2"
 KIND = "exciter"
 STATES = exac1.STATES
 FIELD_CURRENT = True
 
-_P = {q.name: q for q in exac1.PARAMS}
 PARAMS = (
-    _P["TR"], _P["TB"], _P["TC"], _P["KA"], Param("TA", None, "s", "regulator time constant", "positive"),
-    Param("VAMAX", None, "pu", "regulator (lag) upper limit"),
-    Param("VAMIN", None, "pu", "regulator (lag) lower limit"),
+    *shared("TR", "TB", "TC", "KA"), Param("TA", None, "s", "regulator time constant", "positive"),
+    *shared("VAMAX", "VAMIN"),
     Param("KB", None, "pu", "second stage regulator gain", "positive"),
-    Param("VRMAX", None, "pu", "regulator output upper limit"),
-    Param("VRMIN", None, "pu", "regulator output lower limit"),
-    _P["TE"],
+    *OUTPUT_LIMITS, SHARED["TE"],
     Param("KL", None, "pu", "exciter field current limiter gain", "positive"),
     Param("KH", 0.0, "pu", "exciter field current feedback gain", "nonnegative"),
-    _P["KF"], _P["TF"], _P["KC"], _P["KD"], _P["KE"],
+    *shared("KF", "TF", "KC", "KD", "KE"),
     Param("VLR", None, "pu", "exciter field current limit reference"),
-    _P["E1"], _P["SE1"], _P["E2"], _P["SE2"],
+    *SATURATION,
 )
 
 #: ``vamax``..``vrmin``, ``vlr``: the limits in effect (moved to the initial point beyond them)
@@ -69,20 +63,13 @@ COEFS = coefficients("TR", "TB", "TC", "KA", "TA", "vamax", "vamin", "KB", "vrma
 
 def check(p):
     """:func:`exarl.grid.models.exac1.check` (lead-lag, crossed VR limits) and crossed VA limits."""
-    bad = exac1.check(p)
-    return bad + [(i, "VAMIN > VAMAX") for i in np.flatnonzero(p["VAMIN"][:, 0] > p["VAMAX"][:, 0])]
+    return exac1.check(p) + crossed_limits(p, ("VAMAX", "VAMIN"))
 
 
 def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     """States for field voltage ``efd0`` (n, 1) at the inputs ``u0``; derived: saturation,
     ``Vref`` and the limits in effect (module docstring)."""
-    sat_a, sat_b = quadratic_saturation(p["SE1"], p["SE2"], np.where(p["E1"] > 0, p["E1"], 1.0),
-                                        np.where(p["E2"] > 0, p["E2"], 1.2))
-    ve = exac1.exciter_voltage(efd0, p["KC"] * u0.ifd)
-    if np.any(np.isnan(ve)):
-        raise CaseError(f"{NAME} {[where[i] if where else i for i in np.flatnonzero(np.isnan(ve[:, 0]))]}: "
-                        f"the rectifier cannot deliver the initial Efd (KC LadIfd / VE > 1): check KC", record=NAME)
-    vfe = p["KE"] * ve + saturation.py_func(ve, sat_a, sat_b) * ve + p["KD"] * u0.ifd
+    ve, vfe, sat_a, sat_b = rectifier_start(p, efd0, u0.ifd, where, NAME)
     va0 = vfe / p["KB"] + p["KH"] * vfe
     vlr0 = vfe * (1.0 + 1.0 / (p["KB"] * p["KL"]))
     d = moved_limits(p, (("vamax", "VAMAX", va0 > p["VAMAX"], va0), ("vamin", "VAMIN", va0 < p["VAMIN"], va0),
@@ -95,16 +82,14 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0, vi0, va0, ve, vfe]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit
 def _chain(c, x, u):
     """``(vi, vll, vr, vfe)`` of one device at the inputs ``u``."""
     ve = x[3]
-    vfe = (c[COEFS.KE] + saturation(ve, c[COEFS.satA], c[COEFS.satB])) * ve + c[COEFS.KD] * u[2]
+    vfe = field_voltage(ve, u[2], c[COEFS.KE], c[COEFS.satA], c[COEFS.satB], c[COEFS.KD])
     vf = c[COEFS.KF] * (vfe - x[4]) / c[COEFS.TF]
     vi = c[COEFS.Vref] - lag_out(x[0], magnitude(u[0]), c[COEFS.TR]) - vf + u[3]
     vll = leadlag_out(x[1], vi, c[COEFS.TC], c[COEFS.TB])

@@ -32,32 +32,24 @@ from exarl.grid.models.base import (
     coefficients,
     jit,
     magnitude,
-    quadratic_saturation,
+    packer,
     saturation,
 )
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.excitation import SATURATION, saturation_coefficients, shared
+from exarl.grid.models.lag import lag_out, lag_rate, nonwindup_rate
 
 NAME = "EXDC1"
 KIND = "exciter"
 STATES = ("vm", "vll", "vr", "efd", "xf")
 
 PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
-    Param("KA", None, "pu", "regulator gain", "positive"),
+    *shared("TR", "KA"),
     Param("TA", None, "s", "regulator time constant", "nonnegative"),
-    Param("TB", 0.0, "s", "lead-lag lag time constant", "nonnegative"),
-    Param("TC", 0.0, "s", "lead-lag lead time constant", "nonnegative"),
-    Param("VRMAX", None, "pu", "regulator upper limit"),
-    Param("VRMIN", None, "pu", "regulator lower limit"),
-    Param("KE", None, "pu", "exciter self-excitation constant"),
-    Param("TE", None, "s", "exciter time constant", "positive"),
+    *shared("TB", "TC", "VRMAX", "VRMIN", "KE", "TE"),
     Param("KF", None, "pu", "rate feedback gain", "nonnegative"),
     Param("TF1", None, "s", "rate feedback time constant", "positive"),
     Param("Switch", 0.0, "-", "PSS/E switch (unused)"),
-    Param("E1", 0.0, "pu", "field voltage of first saturation point", "nonnegative"),
-    Param("SE1", 0.0, "pu", "saturation at E1", "nonnegative"),
-    Param("E2", 0.0, "pu", "field voltage of second saturation point", "nonnegative"),
-    Param("SE2", 0.0, "pu", "saturation at E2", "nonnegative"),
+    *SATURATION,
 )
 
 
@@ -68,9 +60,7 @@ COEFS = coefficients("TR", "TB", "TA", "KA", "VRMAX", "VRMIN", "KE", "TE", "TF1"
 
 def constants(p) -> dict:
     """The derived constants of the equations (names as in :data:`COEFS`), (n, 1) each."""
-    e1 = np.where(p["E1"] > 0, p["E1"], 1.0)
-    e2 = np.where(p["E2"] > 0, p["E2"], 1.2)
-    sat_a, sat_b = quadratic_saturation(p["SE1"], p["SE2"], e1, e2)
+    sat_a, sat_b = saturation_coefficients(p)
     vtlim = p["vtlim"] if "vtlim" in p else np.zeros_like(p["KA"])
     return dict(satA=sat_a, satB=sat_b, kftf=p["KF"] / p["TF1"], vtlim=vtlim,
                 tctb=np.where(p["TB"] > 0, p["TC"] / np.where(p["TB"] > 0, p["TB"], 1.0), 1.0))
@@ -96,9 +86,19 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0 + 0 * efd0, vll0, vr0, efd0, xf0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
+
+
+def mapped(as_exdc1):
+    """``(init, pack)`` of a model that is EXDC1 on its parameters mapped to EXDC1's by
+    ``as_exdc1`` (IEEET1, ESDC1A, ESDC2A: their modules declare only the mapping)."""
+    def mapped_init(p, efd0, u0, where=None):
+        return init(as_exdc1(p), efd0, u0, where)
+
+    def mapped_pack(p, derived):
+        return pack(as_exdc1(p), derived)
+
+    return mapped_init, mapped_pack
 
 
 @jit
@@ -114,15 +114,10 @@ def derivatives(c, x, u, dx):
     makes that block algebraic (its derivative 0)."""
     vm, vll, vr, e, xf = x[0], x[1], x[2], x[3], x[4]
     vt = magnitude(u[0])
-    if c[COEFS.TR] > 0:
-        vmeas = vm
-        dx[0] = (vt - vm) / c[COEFS.TR]
-    else:
-        vmeas = vt
-        dx[0] = 0.0
+    dx[0] = lag_rate(vm, vt, c[COEFS.TR])
     fb = c[COEFS.kftf] * e - xf
-    err = c[COEFS.Vref] - vmeas - fb + u[3]
-    if c[COEFS.TB] > 0:
+    err = c[COEFS.Vref] - lag_out(vm, vt, c[COEFS.TR]) - fb + u[3]
+    if c[COEFS.TB] > 0:                                      # lead-lag, its state the lag of err (1 - TC/TB)
         y = err * c[COEFS.tctb] + vll
         dx[1] = (err * (1.0 - c[COEFS.tctb]) - vll) / c[COEFS.TB]
     else:
@@ -132,10 +127,7 @@ def derivatives(c, x, u, dx):
     if c[COEFS.vtlim] > 0:                                   # ESDC2A: limits times |Vt|
         vrmax, vrmin = vrmax * vt, vrmin * vt
     if c[COEFS.TA] > 0:
-        dvr = (c[COEFS.KA] * y - vr) / c[COEFS.TA]
-        # non-windup limits: no rise at VRMAX, no fall at VRMIN
-        dvr = np.minimum(dvr, 0.0) if vr >= vrmax else dvr
-        dx[2] = np.maximum(dvr, 0.0) if vr <= vrmin else dvr
+        dx[2] = nonwindup_rate(vr, c[COEFS.KA] * y, c[COEFS.TA], vrmin, vrmax)
         vr_eff = clip(vr, vrmin, vrmax)
     else:
         dx[2] = 0.0

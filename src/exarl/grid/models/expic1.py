@@ -33,9 +33,10 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, rectifier, rectifier_np
+from exarl.grid.models.excitation import SATURATION, SHARED, shared
+from exarl.grid.models.lag import crossed_limits, lag_out, lag_rate, rectifier, rectifier_np
 
 NAME = "EXPIC1"
 KIND = "exciter"
@@ -47,7 +48,7 @@ TERMINAL_CURRENT = True
 NOT_MODELLED = ("TA2", "TA3", "TA4", "KF", "KE", "TE")
 
 PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
+    SHARED["TR"],
     Param("KA", None, "pu", "PI gain", "positive"),
     Param("TA1", 0.0, "s", "PI lead time constant", "nonnegative"),
     Param("VR1", None, "pu", "PI output upper limit"),
@@ -55,8 +56,7 @@ PARAMS = (
     Param("TA2", 0.0, "s", "regulator lag time constant (not modelled: 0)", "nonnegative"),
     Param("TA3", 0.0, "s", "regulator lead time constant (not modelled: 0)", "nonnegative"),
     Param("TA4", 0.0, "s", "regulator lag time constant (not modelled: 0)", "nonnegative"),
-    Param("VRMAX", None, "pu", "regulator upper limit"),
-    Param("VRMIN", None, "pu", "regulator lower limit"),
+    *shared("VRMAX", "VRMIN"),
     Param("KF", 0.0, "pu", "rate feedback gain (not modelled: 0)"),
     Param("TF1", 0.0, "s", "rate feedback time constant", "nonnegative"),
     Param("TF2", 0.0, "s", "rate feedback time constant", "nonnegative"),
@@ -64,10 +64,7 @@ PARAMS = (
     Param("EFDMIN", None, "pu", "field voltage lower limit"),
     Param("KE", 0.0, "pu", "exciter constant (not modelled: 0)"),
     Param("TE", 0.0, "s", "exciter time constant (not modelled: 0)", "nonnegative"),
-    Param("E1", 0.0, "pu", "exciter voltage of the first saturation point", "nonnegative"),
-    Param("SE1", 0.0, "pu", "saturation at E1", "nonnegative"),
-    Param("E2", 0.0, "pu", "exciter voltage of the second saturation point", "nonnegative"),
-    Param("SE2", 0.0, "pu", "saturation at E2", "nonnegative"),
+    *SATURATION,
     Param("KP", None, "pu", "potential circuit gain", "nonnegative"),
     Param("KI", 0.0, "pu", "current circuit gain", "nonnegative"),
     Param("KC", 0.0, "pu", "rectifier loading factor", "nonnegative"),
@@ -86,12 +83,9 @@ def check(p):
         if on:
             bad.append((i, f"{', '.join(on)} nonzero: the regulator lags, rate feedback and exciter of EXPIC1 are "
                            f"not modelled (give 0)"))
-        for hi, lo in (("VR1", "VR2"), ("VRMAX", "VRMIN"), ("EFDMAX", "EFDMIN")):
-            if p[lo][i, 0] > p[hi][i, 0]:
-                bad.append((i, f"{lo} > {hi}"))
         if p["KP"][i, 0] == 0 and p["KI"][i, 0] == 0:
             bad.append((i, "KP = KI = 0: no power source"))
-    return bad
+    return bad + crossed_limits(p, ("VR1", "VR2"), ("VRMAX", "VRMIN"), ("EFDMAX", "EFDMIN"))
 
 
 def _source(p, vt, it, ifd):
@@ -118,9 +112,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0, vr0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

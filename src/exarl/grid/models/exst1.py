@@ -32,9 +32,10 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out
+from exarl.grid.models.excitation import SHARED, shared
+from exarl.grid.models.lag import algebraic_loops, crossed_limits, lag_out, lag_rate, leadlag_out, unrealisable_leadlags
 
 NAME = "EXST1"
 KIND = "exciter"
@@ -42,18 +43,14 @@ STATES = ("vm", "vll", "vr", "xf")
 FIELD_CURRENT = True
 
 PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
+    SHARED["TR"],
     Param("VIMAX", None, "pu", "voltage error upper limit"),
     Param("VIMIN", None, "pu", "voltage error lower limit"),
-    Param("TC", 0.0, "s", "lead-lag lead time constant", "nonnegative"),
-    Param("TB", 0.0, "s", "lead-lag lag time constant", "nonnegative"),
-    Param("KA", None, "pu", "regulator gain", "positive"),
-    Param("TA", 0.0, "s", "regulator time constant", "nonnegative"),
+    *shared("TC", "TB", "KA", "TA"),
     Param("VRMAX", None, "pu", "output upper limit, times |Vt| (pu/pu)"),
     Param("VRMIN", None, "pu", "output lower limit, times |Vt| (pu/pu)"),
     Param("KC", 0.0, "pu", "rectifier commutation (field current) factor", "nonnegative"),
-    Param("KF", 0.0, "pu", "rate feedback gain", "nonnegative"),
-    Param("TF", None, "s", "rate feedback time constant", "positive"),
+    *shared("KF", "TF"),
 )
 
 #: ``vrmax``, ``vrmin``: the output limits in effect (VRMAX, VRMIN or moved to the initial Efd)
@@ -62,17 +59,8 @@ COEFS = coefficients("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "vrmax", "v
 
 def check(p):
     """Unrealisable blocks and crossed limits, as messages (index, text)."""
-    bad = []
-    for i in range(p["KA"].shape[0]):
-        if p["TC"][i, 0] > 0 and p["TB"][i, 0] == 0:
-            bad.append((i, "lead-lag with TC > 0 needs TB > 0"))
-        if p["TA"][i, 0] == 0 and p["KF"][i, 0] > 0:
-            bad.append((i, "an algebraic regulator (TA = 0) with rate feedback (KF > 0) is an algebraic loop: "
-                           "give TA > 0"))
-        for hi, lo in (("VIMAX", "VIMIN"), ("VRMAX", "VRMIN")):
-            if p[lo][i, 0] > p[hi][i, 0]:
-                bad.append((i, f"{lo} > {hi}"))
-    return bad
+    return (unrealisable_leadlags(p, ("TC", "TB")) + algebraic_loops(p, ("TA", "KF"))
+            + crossed_limits(p, ("VIMAX", "VIMIN"), ("VRMAX", "VRMIN")))
 
 
 def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
@@ -90,9 +78,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vt0, vi0, efd0, efd0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit, packer
 
 NAME = "GENCLS"
 KIND = "generator"
@@ -66,9 +65,7 @@ def init(p, v, s) -> GeneratorInit:
     return GeneratorInit(x, None, pm, Values({"E0": np.abs(e), "yr": y.real, "yi": y.imag}))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

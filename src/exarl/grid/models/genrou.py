@@ -35,8 +35,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit, quadratic_saturation, saturation
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import (
+    GeneratorInit,
+    Param,
+    Values,
+    coefficients,
+    jit,
+    packer,
+    quadratic_saturation,
+    saturation,
+)
 
 NAME = "GENROU"
 KIND = "generator"
@@ -113,9 +121,7 @@ def init(p, v, s) -> GeneratorInit:
     return GeneratorInit(np.stack([delta, np.zeros_like(delta), eqp, psikd, phi1, phi2]), efd, pm, Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

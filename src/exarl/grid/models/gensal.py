@@ -24,8 +24,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import GeneratorInit, Param, Values, coefficients, jit, quadratic_saturation, saturation
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import (
+    GeneratorInit,
+    Param,
+    Values,
+    coefficients,
+    jit,
+    packer,
+    quadratic_saturation,
+    saturation,
+)
 
 NAME = "GENSAL"
 KIND = "generator"
@@ -96,9 +104,7 @@ def init(p, v, s) -> GeneratorInit:
     return GeneratorInit(x, efd, pm, Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits, packer
 
 NAME = "HYGOV"
 KIND = "governor"
@@ -56,9 +55,7 @@ def init(p, pm0, pe0=None, where=None) -> ControlInit:
     return ControlInit(np.stack([np.zeros_like(q0), q0, q0, q0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

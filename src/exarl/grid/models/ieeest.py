@@ -24,8 +24,17 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import UNLIMITED, ControlInit, Param, StabilizerInput, Values, clip, coefficients, jit
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import (
+    UNLIMITED,
+    ControlInit,
+    Param,
+    StabilizerInput,
+    Values,
+    clip,
+    coefficients,
+    jit,
+    packer,
+)
 from exarl.grid.models.lag import lag_rate, leadlag_out, proper, second_out, second_rates, washout_out
 
 NAME = "IEEEST"
@@ -115,9 +124,7 @@ def init(p, u0: StabilizerInput, where=None) -> ControlInit:
     return ControlInit(np.stack([u, z, u, z, u, u, p["KS"] * u]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

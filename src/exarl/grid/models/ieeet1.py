@@ -10,31 +10,20 @@ Reference: IEEE Committee Report (1968); PSS/E Model Library (IEEET1).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from exarl.grid.models import exdc1
-from exarl.grid.models.base import Param, Values
+from exarl.grid.models.base import Values
 
 NAME = "IEEET1"
 KIND = "exciter"
 STATES = exdc1.STATES
 
-PARAMS = (
-    Param("TR", 0.0, "s", "voltage transducer time constant", "nonnegative"),
-    Param("KA", None, "pu", "regulator gain", "positive"),
-    Param("TA", None, "s", "regulator time constant", "nonnegative"),
-    Param("VRMAX", None, "pu", "regulator upper limit"),
-    Param("VRMIN", None, "pu", "regulator lower limit"),
-    Param("KE", None, "pu", "exciter self-excitation constant"),
-    Param("TE", None, "s", "exciter time constant", "positive"),
-    Param("KF", None, "pu", "rate feedback gain", "nonnegative"),
-    Param("TF", None, "s", "rate feedback time constant", "positive"),
-    Param("Switch", 0.0, "-", "PSS/E switch (unused)"),
-    Param("E1", 0.0, "pu", "field voltage of first saturation point", "nonnegative"),
-    Param("SE1", 0.0, "pu", "saturation at E1", "nonnegative"),
-    Param("E2", 0.0, "pu", "field voltage of second saturation point", "nonnegative"),
-    Param("SE2", 0.0, "pu", "saturation at E2", "nonnegative"),
-)
+PARAMS = tuple(dataclasses.replace(q, name="TF") if q.name == "TF1" else q for q in exdc1.PARAMS
+               if q.name not in ("TB", "TC"))
+"""EXDC1's record without the lead-lag (TB, TC), its TF1 named TF."""
 
 
 COEFS = exdc1.COEFS
@@ -46,15 +35,6 @@ def as_exdc1(p) -> Values:
     return Values({**p, "TF1": p["TF"], "TB": zero, "TC": zero})
 
 
-def init(p, efd0, u0, where=None):
-    """:func:`exarl.grid.models.exdc1.init` of :func:`as_exdc1`."""
-    return exdc1.init(as_exdc1(p), efd0, u0, where)
-
-
-def pack(p, derived):
-    """:func:`exarl.grid.models.exdc1.pack` of :func:`as_exdc1`."""
-    return exdc1.pack(as_exdc1(p), derived)
-
-
+init, pack = exdc1.mapped(as_exdc1)
 efd = exdc1.efd
 derivatives = exdc1.derivatives

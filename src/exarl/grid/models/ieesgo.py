@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits, packer
 from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "IEESGO"
@@ -55,9 +54,7 @@ def init(p, pm0, pe0=None, where=None) -> ControlInit:
     return ControlInit(np.stack([z, z, h0, k2 * h0, k3 * k2 * h0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

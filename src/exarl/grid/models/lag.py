@@ -18,6 +18,9 @@ z''``); first order ``(1 + b1 s)/(1 + a1 s)`` when ``a2 = 0`` (``zd`` unused), `
 ``nonwindup_rate(state, inp, T, lo, hi)``: the rate of a lag ``T x' = u - x`` with non-windup
 limits (IEEE Std 421.5 Fig. E.6): held at a limit it would pass, its output ``clip(x, lo, hi)``.
 
+Their parameters' checks (numpy, over the devices, for a model's ``check``):
+:func:`unrealisable_leadlags`, :func:`algebraic_loops` and :func:`crossed_limits`.
+
 ``rectifier(i_n)``: the rectifier regulation factor FEX of the normalised load current
 ``IN = KC Ifd / VE`` (IEEE Std 421.5 Fig. D.1): 1, 1 - 0.577 IN, sqrt(0.75 - IN^2),
 1.732 (1 - IN) and 0 on IN <= 0, 0.433, 0.75, 1 and beyond.
@@ -107,3 +110,23 @@ def rectifier(i_n):
 def rectifier_np(i_n: np.ndarray) -> np.ndarray:
     """:func:`rectifier` of an array (for ``init``)."""
     return np.vectorize(rectifier.py_func, otypes=[float])(i_n)
+
+
+def unrealisable_leadlags(p, *pairs: tuple[str, str]) -> list[tuple[int, str]]:
+    """``(device, message)`` of each lead-lag ``(lead, lag)`` of ``pairs`` (parameter names)
+    with a lead time constant but no lag, which no block realises."""
+    return [(int(i), f"lead-lag with {lead} > 0 needs {lag} > 0") for lead, lag in pairs
+            for i in np.flatnonzero((p[lead][:, 0] > 0) & (p[lag][:, 0] == 0))]
+
+
+def algebraic_loops(p, *pairs: tuple[str, str]) -> list[tuple[int, str]]:
+    """``(device, message)`` of each ``(time constant, gain)`` of ``pairs`` (parameter names)
+    whose block is made algebraic (a zero time constant) inside the loop the gain closes."""
+    return [(int(i), f"{t} = 0 with {k} > 0 is an algebraic loop: give {t} > 0") for t, k in pairs
+            for i in np.flatnonzero((p[t][:, 0] == 0) & (p[k][:, 0] > 0))]
+
+
+def crossed_limits(p, *pairs: tuple[str, str]) -> list[tuple[int, str]]:
+    """``(device, message)`` of each limit pair ``(upper, lower)`` of ``pairs`` (parameter
+    names) whose lower limit is above the upper."""
+    return [(int(i), f"{lo} > {hi}") for hi, lo in pairs for i in np.flatnonzero(p[lo][:, 0] > p[hi][:, 0])]

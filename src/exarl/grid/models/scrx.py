@@ -29,9 +29,9 @@ from exarl.grid.models.base import (
     jit,
     magnitude,
     moved_limits,
+    packer,
 )
-from exarl.grid.models.base import pack as _pack
-from exarl.grid.models.lag import lag_rate, leadlag_out, nonwindup_rate
+from exarl.grid.models.lag import crossed_limits, lag_rate, leadlag_out, nonwindup_rate
 
 NAME = "SCRX"
 KIND = "exciter"
@@ -55,8 +55,7 @@ COEFS = coefficients("ta", "TB", "K", "TE", "emin", "emax", "CSWITCH", "RCRFD", 
 
 def check(p):
     """Crossed limits and an unknown supply switch, as messages (index, text)."""
-    bad = [(i, "EMIN > EMAX") for i in np.flatnonzero(p["EMIN"][:, 0] > p["EMAX"][:, 0])]
-    return bad + [(i, f"CSWITCH = {p['CSWITCH'][i, 0]:g} must be 0 or 1")
+    return crossed_limits(p, ("EMAX", "EMIN")) + [(i, f"CSWITCH = {p['CSWITCH'][i, 0]:g} must be 0 or 1")
                   for i in np.flatnonzero(~np.isin(p["CSWITCH"][:, 0], (0.0, 1.0)))]
 
 
@@ -76,9 +75,7 @@ def init(p, efd0, u0: ExciterInput, where=None) -> ControlInit:
     return ControlInit(np.stack([vll0, e0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -20,8 +20,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import UNLIMITED, ControlInit, Param, StabilizerInput, Values, clip, coefficients, jit
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import (
+    UNLIMITED,
+    ControlInit,
+    Param,
+    StabilizerInput,
+    Values,
+    clip,
+    coefficients,
+    jit,
+    packer,
+)
 from exarl.grid.models.ieeest import signal_index
 from exarl.grid.models.lag import lag_out, lag_rate, leadlag_out, washout_out
 
@@ -89,9 +98,7 @@ def init(p, u0: StabilizerInput, where=None) -> ControlInit:
     return ControlInit(np.stack([l1, l2, s, z, z, z]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits, packer
 
 NAME = "TGOV1"
 KIND = "governor"
@@ -47,9 +46,7 @@ def init(p, pm0, pe0=None, where=None) -> ControlInit:
     return ControlInit(np.stack([pm0, pm0 * (1.0 - d["r"])]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit

@@ -23,8 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from exarl.grid.errors import CaseError
-from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits
-from exarl.grid.models.base import pack as _pack
+from exarl.grid.models.base import ControlInit, Param, Values, clip, coefficients, jit, moved_limits, packer
 from exarl.grid.models.lag import lag_out, lag_rate
 
 NAME = "WSIEG1"
@@ -94,9 +93,7 @@ def init(p, pm0, pe0=None, where=None, unsupported=UNSUPPORTED) -> ControlInit:
     return ControlInit(np.stack([z, gv0, gv0, gv0, gv0, gv0]), Values(d))
 
 
-def pack(p, derived):
-    """Coefficient rows (n, len(COEFS)) of the parameters and :func:`init`'s derived values."""
-    return _pack(p, derived, COEFS)
+pack = packer(COEFS)
 
 
 @jit
