@@ -8,7 +8,8 @@ flag, the case loaders the kind a record attaches to, the simulator the module, 
 kernel (:mod:`exarl.grid.kernel`) the dispatch functions below, generated from it.
 
 Adding a model is one new module and its test: write ``models/<name>.py`` (see an existing
-one of its kind, e.g. :mod:`~exarl.grid.models.tgov1`) and add it to :data:`MODULES`;
+one of its kind, e.g. :mod:`~exarl.grid.models.tgov1`; blocks are in :mod:`~exarl.grid.models.lag`,
+what exciters share in :mod:`~exarl.grid.models.excitation`) and add it to :data:`MODULES`;
 ``tests/grid/test_registry.py`` then checks its declarations, reads a dyr record of it back
 and runs it in the simulator, and ``tests/grid/test_models.py`` holds its known answers.
 
