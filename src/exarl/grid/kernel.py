@@ -63,9 +63,15 @@ from exarl.grid.models import (
     stabilizer_derivatives,
     stabilizer_output,
 )
+from exarl.grid.models.base import jit as jit_called
 from exarl.grid.models.base import jit_inline as jit
 from exarl.grid.models.base import magnitude
 from exarl.grid.network import lu_factor, lu_solve
+
+# The kernel's functions are inlined into their callers (``jit``), but for the two that evaluate
+# every motor's equations (``_evaluate``, ``_admittance_slope``): the Newton solve calls them at a
+# dozen sites, and the loads' equations inlined at each made the kernel 3 x slower to compile
+# (250 s against 83 s of one core with the shipped models) for 1.5 % of the 39-bus step time.
 
 __all__ = ["Family", "Network", "System", "Batch", "Record", "work", "entry", "entry_points", "entry_points_for"]
 
@@ -253,7 +259,7 @@ def _residual(z, wk):
     return np.sqrt(sq)
 
 
-@jit
+@jit_called
 def _admittance_slope(m, x, d, wk):
     """``wk.dy`` (n_nl,): each nonlinear bus's ``dY/d|V|`` at ``wk.vm`` (a forward difference
     of :func:`_nl_admittance`'s motor admittances at weights ``wk.w``; the shed correction is
@@ -290,7 +296,7 @@ def _jacobian(z, wk, jac, piv):
     return lu_factor(jac, piv)
 
 
-@jit
+@jit_called
 def _evaluate(m, x, d, online, z, wk, terms):
     """The nonlinear-bus admittances ``wk.ynl`` at ``wk.vn`` (the motors' voltage terms
     recomputed if ``terms``) and the residual (:func:`_residual`)."""
@@ -663,20 +669,22 @@ _DIGEST = _sources_digest()
 def entry_points(models: frozenset) -> tuple:
     """``(advance, initial_solve, motor_power)`` compiled for the models ``models`` (names):
     the kernel's functions rebuilt with globals whose dispatch (:func:`exarl.grid.models.dispatchers`)
-    reaches those models only. A model's equations are inlined at every call site of its kind,
-    so each registered model grows the one kernel: with every model of the registry the 39-bus
-    steps cost 12-15 % more than with their own."""
+    reaches those models only, each function inlined or called as it was compiled here. A
+    model's equations are inlined at every call site of its kind, so each registered model grows
+    the one kernel: with every model of the registry the 39-bus steps cost 12-15 % more than
+    with their own."""
     ns = dict(globals())
     ns.update(dispatchers(models))
     for name, fn in globals().items():
         if getattr(getattr(fn, "py_func", None), "__module__", None) == __name__:
-            ns[name] = jit(_with_globals(fn.py_func, ns))
+            options = {k: v for k, v in fn.targetoptions.items() if k != "nopython"}
+            ns[name] = numba.njit(**options)(_with_globals(fn.py_func, ns))
     return _compile(f"{_DIGEST}:{','.join(sorted(models))}", ns)
 
 
 def entry_points_for(models) -> tuple:
     """The entry points for a case of the models ``models``: compiled for the shipped cases'
     models (:data:`~exarl.grid.models.SHIPPED`) when it uses no other, else for every registered
-    model -- two kernels to compile (~45 s each, then from the disk cache), not one per
-    combination of models."""
+    model -- two kernels to compile (~1.5 / 2 min of one core, then from the disk cache), not
+    one per combination of models."""
     return entry_points(SHIPPED if set(models) <= SHIPPED else frozenset(REGISTRY))
