@@ -166,6 +166,6 @@ def test_network_residual_says_how_converged_the_motor_solution_is():
     assert np.all(res["ieee39_gridpack", 20] <= kernel.NL_TOL)
     np.testing.assert_array_equal(v["ieee39_gridpack", 20], v["ieee39_gridpack", 40])
     assert res["ieee39_gridpack", 1].max() > 1e3 * kernel.NL_TOL
-    for bad in (0, -3, 2.5):
+    for bad in (0, -3, 2.5, True):
         with pytest.raises(ValueError, match="nl_iters"):
             Simulator(load_case("ieee39_rlgc"), nl_iters=bad)

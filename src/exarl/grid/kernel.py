@@ -69,9 +69,9 @@ from exarl.grid.models.base import magnitude
 from exarl.grid.network import lu_factor, lu_solve
 
 # The kernel's functions are inlined into their callers (``jit``), but for the two that evaluate
-# every motor's equations (``_evaluate``, ``_admittance_slope``): the Newton solve calls them at a
-# dozen sites, and the loads' equations inlined at each made the kernel 3 x slower to compile
-# (250 s against 83 s of one core with the shipped models) for 1.5 % of the 39-bus step time.
+# every motor's equations (``_evaluate``, ``_admittance_slope``): the Newton solve calls them at
+# nine sites, and the loads' equations inlined at each made the kernel 3 x slower to compile
+# (250 s against 86 s of one core with the shipped models) for 1.5 % of the 39-bus step time.
 
 __all__ = ["Family", "Network", "System", "Batch", "Record", "work", "entry", "entry_points", "entry_points_for"]
 

@@ -119,7 +119,7 @@ class Simulator:
                  nl_iters: int = 20, pf=None, fault_admittance: complex = BOLTED_FAULT):
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
-        if not (isinstance(nl_iters, int | np.integer) and nl_iters >= 1):
+        if isinstance(nl_iters, bool) or not (isinstance(nl_iters, int | np.integer) and nl_iters >= 1):
             raise ValueError(f"nl_iters must be an integer >= 1 (Newton updates per network solve), got {nl_iters!r}")
         self.case, self.B, self.dt, self.nl_iters = case, int(batch), float(dt), int(nl_iters)
         self.fault_admittance = complex(fault_admittance)
